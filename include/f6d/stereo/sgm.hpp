@@ -251,6 +251,12 @@ class SemiGlobalMatcher {
                                std::declval<detail::ThreadTeam&>(), 2))>> : std::true_type {};
 
   template <class C, class = void>
+  struct HasSetDisparityRange : std::false_type {};
+  template <class C>
+  struct HasSetDisparityRange<C, std::void_t<decltype(std::declval<C&>().setDisparityRange(
+                                     std::declval<const DisparityRange&>()))>> : std::true_type {};
+
+  template <class C, class = void>
   struct HasWorkspaceBytes : std::false_type {};
   template <class C>
   struct HasWorkspaceBytes<C, std::void_t<decltype(std::declval<const C&>().workspaceBytes())>>
@@ -392,6 +398,7 @@ class SemiGlobalMatcher {
                     const DisparityRange& range, DisparityImage& disparity, bool final) {
     const auto t0 = std::chrono::steady_clock::now();
     const int threads = std::min(2, numThreads());
+    if constexpr (HasSetDisparityRange<Cost>::value) cost_.setDisparityRange(range);
     if constexpr (HasTeamPrepare<Cost>::value)
       cost_.prepare(left, right, *team_, threads);
     else

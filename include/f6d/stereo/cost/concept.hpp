@@ -29,6 +29,10 @@
 ///                  detail::ThreadTeam& team, int threads);   // team.run(threads, f): f(0), f(1)
 /// which the matchers call instead (it must give the same result for any `threads`).
 ///
+/// Optional (detected): `void setDisparityRange(const DisparityRange& range);`, which the SGM
+/// calls with the search range before every prepare() (for a cost that precomputes a volume,
+/// e.g. CrossAggregatedCost in cross_aggregation.hpp).
+///
 /// Optional (detected): `static constexpr bool kHierarchical = true;` with
 ///     int levels() const;               // image halvings (0: full resolution only)
 ///     int coarseIterations() const;     // match / re-estimate rounds at the coarsest level
