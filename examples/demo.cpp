@@ -20,7 +20,8 @@
 //                 and 10: unmatched dark green, nearer brighter), disparity_sgm.pfm (pixels,
 //                 +inf unmatched), depth_sgm.png (coloured range of the SGM points) and
 //                 cloud_sgm.ply (the SGM points in the vehicle frame with grey values and their
-//                 depth standard deviation sigma_z)
+//                 depth standard deviation sigma_z); rig.yaml (the rig as a rig file, for
+//                 f6d-stereo --rig)
 //
 // Usage: f6d-demo [--out DIR] [--time T] [--scale S] [--supersampling N] [--threads N]
 //                 [--docs DIR]
@@ -40,6 +41,9 @@
 #include "f6d/core/parallel.hpp"
 #include "f6d/io/image_io.hpp"
 #include "f6d/io/ply.hpp"
+#if F6D_HAVE_YAML
+#include "f6d/io/rig_file.hpp"
+#endif
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
 #include "f6d/pipeline/synthetic_eval.hpp"
@@ -367,6 +371,13 @@ void stageWrite(const Rendered& r, const Rectified& rect, const Stereo& s, const
   po.comment = "f6d-demo: SGM points of the intersection, vehicle frame (x left, y up, z forward)";
   f6d::io::writePly(path("cloud_sgm.ply"), ply, po);
   written.push_back(path("cloud_sgm.ply"));
+#if F6D_HAVE_YAML
+  // The rig as a rig file: f6d-stereo left.png right.png --rig rig.yaml runs the same stereo.
+  f6d::io::RigMetadata meta;
+  meta.source = "f6d-demo: f6d::sim::defaultRig, the paper's fisheye rig (exact, not calibrated)";
+  f6d::io::writeRig(path("rig.yaml"), rect.cylinder.rig(), meta);
+  written.push_back(path("rig.yaml"));
+#endif
   for (const auto& p : written) std::printf("[6 write   ] %s\n", p.c_str());
   std::printf("[6 write   ] %zu files in %.2f s\n", written.size(), secondsSince(t0));
 }

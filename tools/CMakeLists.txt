@@ -12,3 +12,14 @@ foreach(src IN LISTS F6D_TOOL_SOURCES)
     target_link_libraries(${exe} PRIVATE f6d::yaml)
   endif()
 endforeach()
+
+# End-to-end tests of the tools (tests/tools/*.sh; exit code 77 = skipped, data missing).
+if(F6D_BUILD_TESTS AND TARGET f6d-stereo AND TARGET f6d-eval-stereo AND TARGET f6d-demo)
+  foreach(case IN ITEMS errors middlebury demo ros)
+    add_test(NAME tool_f6d_stereo_${case}
+             COMMAND bash ${PROJECT_SOURCE_DIR}/tests/tools/stereo_tool.sh ${case}
+                     $<TARGET_FILE_DIR:f6d-stereo> ${F6D_DATA_DIR}
+                     ${CMAKE_CURRENT_BINARY_DIR}/test-stereo-${case})
+    set_tests_properties(tool_f6d_stereo_${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+  endforeach()
+endif()

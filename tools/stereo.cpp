@@ -1,25 +1,47 @@
-// f6d-stereo: dense disparity of an already-rectified stereo pair (Middlebury, KITTI, the
-// output of f6d's rectification) with Semi-Global Matching.
+// f6d-stereo: dense disparity and a 3D point cloud of a stereo pair with Semi-Global Matching
+// or hierarchical zero-mean SSD.
 //
-//   f6d-stereo LEFT RIGHT [-o PREFIX] [options]
+//   f6d-stereo LEFT RIGHT [-o PREFIX] [options]                     an already-rectified pair
+//   f6d-stereo LEFT RIGHT --rig RIG.yaml [-o PREFIX] [options]       a fisheye (or any) pair
+//       (also --opencv-rig FILE.yml, OpenCV fisheye stereo FileStorage, or
+//        --ros-info LEFT.yaml RIGHT.yaml, a pair of ROS camera_info files)
 //
-// Writes PREFIX.pfm (disparity in pixels, +inf where none; Middlebury convention) and
-// PREFIX.png (paper Figs. 9/10 style: unmatched dark green, nearer brighter). Run with --help
-// for the options. Exit codes: 0 success, 1 error (message names the input), 2 bad usage.
+// Rectified pair (Middlebury, KITTI, the output of f6d's rectification): writes PREFIX.pfm
+// (disparity in pixels, +inf where none; Middlebury convention) and PREFIX.png (paper Figs.
+// 9/10 style: unmatched dark green, nearer brighter); with --focal and --baseline also
+// PREFIX.ply. With a rig: the pair is rectified (cylindrical, the paper's Eq. 3, or planar)
+// by f6d::StereoPipeline, and the tool writes the rectified images PREFIX_left.png,
+// PREFIX_right.png, PREFIX_rectified.png (both with epipolar lines), the disparity as above
+// and the point cloud PREFIX.ply (grey values and sigma_z). Run with --help for the options.
+// Exit codes: 0 success, 1 error (message names the input), 2 bad usage.
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <utility>
+#include <variant>
+#include <vector>
 
+#include "f6d/camera/rectified_stereo.hpp"
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/io/image_io.hpp"
+#include "f6d/io/ply.hpp"
+#include "f6d/io/rig_file.hpp"
+#include "f6d/pipeline/presets.hpp"
+#include "f6d/pipeline/stereo_pipeline.hpp"
+#include "f6d/pipeline/triangulation.hpp"
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/census_gradient.hpp"
 #include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/stereo/disparity.hpp"
+#include "f6d/stereo/hierarchical_zssd.hpp"
 #include "f6d/stereo/sgm.hpp"
+#include "f6d/viz/colormap.hpp"
+#include "f6d/viz/draw.hpp"
 
 using namespace f6d;
 using namespace f6d::stereo;
@@ -27,11 +49,38 @@ using namespace f6d::stereo;
 namespace {
 
 const char* kUsage = R"(usage: f6d-stereo LEFT RIGHT [options]
-Dense disparity of a rectified pair (left image is the reference) by Semi-Global Matching.
+       f6d-stereo LEFT RIGHT (--rig FILE | --opencv-rig FILE | --ros-info L.yaml R.yaml) [options]
+Dense disparity (left image is the reference) by Semi-Global Matching or hierarchical ZSSD.
 Writes PREFIX.pfm (pixels, +inf = no disparity) and PREFIX.png (coloured, unmatched dark green).
+Without a rig the pair must be rectified already; with one it is rectified first and
+PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply are written too.
 
   -o, --out PREFIX         output prefix (default: disparity)
-  --matcher sgm            matcher (this version: sgm)
+  --matcher sgm|zssd       Semi-Global Matching (default) or hierarchical zero-mean SSD
+
+ rig (fisheye or any lens of f6d: pinhole, equidistant, kb4, ds; docs/rig_file.md):
+  --rig FILE               fisheye6d rig file (YAML)
+  --opencv-rig FILE        OpenCV fisheye stereo FileStorage YAML (K1 D1 K2 D2 R T); image size
+                           from the images
+  --ros-info L.yaml R.yaml pair of ROS camera_info YAML files
+  --rectify KIND           cylindrical (default; u = f atan(X/Z), v = f Y/Z) or planar
+  --size WxH               rectified size (default 1628x400)
+  --hfov DEG, --vfov DEG   rectified field of view (default 150 x 25)
+  --min-distance M         nearest distance to match (m, default 2.5): the per-column disparity
+                           range follows from it and the geometry; --dmax caps it
+  --ply-frame F            rectified (default: x right, y down, z forward) or vehicle (the
+                           rig's mounting: x left, y up, z forward)
+  With a rig and no --preset the fisheye parameters are used (census center-symmetric 11x11,
+  8 paths, p1 16, p2 190, median; ZSSD window 9); later options override them.
+
+ point cloud:
+  --ply PATH               cloud output (default with a rig: PREFIX.ply); --no-ply: none
+  --focal F --baseline B   rectified pinhole pair without a rig: focal length (px) and baseline
+  --cx X --cy Y            (m) for the cloud; principal point (default: the image centre)
+  --max-range M            leave points farther than M metres out of the cloud
+  --ascii                  ASCII PLY (default binary little endian)
+
+ matching:
   --preset NAME            accurate: census+gradient, 16 paths, p1 10, p2 120, p2-gradient 20,
                            uniqueness 10, lr 0.5, speckle 100, median, fill (the parameter set of
                            docs/stereo.md); fast: census 9x7, 8 paths, no median/fill.
@@ -51,18 +100,48 @@ Writes PREFIX.pfm (pixels, +inf = no disparity) and PREFIX.png (coloured, unmatc
   --fill                   fill holes (Hirschmueller 2008): every pixel gets a disparity
   --subpixel M             parabola (default), equiangular, none
   --threads N              threads (default: all)
-  --right-out PATH         also write the right disparity (integer, PFM)
+  --right-out PATH         also write the right disparity (integer, PFM; sgm only)
+  --zssd-window N          ZSSD window (odd, 3..13; default 7, with a rig 9)
+  --zssd-levels N          ZSSD pyramid levels (default 3)
   --quiet                  no summary line
 )";
 
 struct Options {
   std::string left, right, out = "disparity", cost = "census", right_out;
+  std::string matcher = "sgm";
   int paths = 8, dmin = 0, dmax = 64, threads = 0;
   int window_w = 9, window_h = 7;
   bool quiet = false;
   SgmParams sgm;
-  bool p1_set = false, p2_set = false;
+  bool p1_set = false, p2_set = false, dmax_set = false, dmin_set = false;
+  HierarchicalZssdParams zssd;
+  // Rig mode.
+  std::string rig, opencv_rig, ros_left, ros_right;
+  std::string rectify = "cylindrical", ply_frame = "rectified";
+  Size rect_size{1628, 400};
+  double hfov = 150.0, vfov = 25.0, min_distance = 2.5;
+  // Point cloud.
+  std::string ply;
+  bool no_ply = false, ascii = false;
+  double focal = 0.0, baseline = 0.0;
+  double cx = std::numeric_limits<double>::quiet_NaN();
+  double cy = std::numeric_limits<double>::quiet_NaN();
+  double max_range = std::numeric_limits<double>::infinity();
+
+  bool rigMode() const { return !rig.empty() || !opencv_rig.empty() || !ros_left.empty(); }
 };
+
+/// The parameters of presets.hpp for cylindrically rectified fisheye images.
+void fisheyePreset(Options& o) {
+  const auto p = presets::rectifiedFisheyeSgm();
+  o.cost = p.cost.params().mode == CensusMode::CenterSymmetric ? "census-cs" : "census";
+  o.window_w = p.cost.params().window_width;
+  o.window_h = p.cost.params().window_height;
+  o.paths = 8;
+  o.sgm = p.sgm;
+  o.p1_set = o.p2_set = true;
+  o.zssd.window = presets::rectifiedFisheyeZssd().window;
+}
 
 [[noreturn]] void usageError(const std::string& msg) {
   std::fprintf(stderr, "f6d-stereo: %s\n%s", msg.c_str(), kUsage);
@@ -86,6 +165,14 @@ double toDouble(const char* opt, const char* v) {
 
 Options parse(int argc, char** argv) {
   Options o;
+  // With a rig the fisheye parameters are the starting point (options override them).
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--rig" || a == "--opencv-rig" || a == "--ros-info") {
+      fisheyePreset(o);
+      break;
+    }
+  }
   int positional = 0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -99,8 +186,9 @@ Options parse(int argc, char** argv) {
     } else if (a == "-o" || a == "--out") {
       o.out = value();
     } else if (a == "--matcher") {
-      const std::string m = value();
-      if (m != "sgm") usageError("--matcher: unknown matcher '" + m + "' (this version: sgm)");
+      o.matcher = value();
+      if (o.matcher != "sgm" && o.matcher != "zssd")
+        usageError("--matcher: unknown matcher '" + o.matcher + "' (sgm or zssd)");
     } else if (a == "--cost") {
       o.cost = value();
       if (o.cost != "census" && o.cost != "census-cs" && o.cost != "census-mean" &&
@@ -137,8 +225,10 @@ Options parse(int argc, char** argv) {
       if (o.paths != 4 && o.paths != 8 && o.paths != 16) usageError("--paths: 4, 8 or 16");
     } else if (a == "--dmin") {
       o.dmin = toInt("--dmin", value());
+      o.dmin_set = true;
     } else if (a == "--dmax") {
       o.dmax = toInt("--dmax", value());
+      o.dmax_set = true;
     } else if (a == "--p1") {
       o.sgm.p1 = toInt("--p1", value());
       o.p1_set = true;
@@ -173,6 +263,53 @@ Options parse(int argc, char** argv) {
       o.threads = toInt("--threads", value());
     } else if (a == "--right-out") {
       o.right_out = value();
+    } else if (a == "--rig") {
+      o.rig = value();
+    } else if (a == "--opencv-rig") {
+      o.opencv_rig = value();
+    } else if (a == "--ros-info") {
+      o.ros_left = value();
+      o.ros_right = value();
+    } else if (a == "--rectify") {
+      o.rectify = value();
+      if (o.rectify != "cylindrical" && o.rectify != "planar")
+        usageError("--rectify: cylindrical or planar, got '" + o.rectify + "'");
+    } else if (a == "--size") {
+      const std::string v = value();
+      if (std::sscanf(v.c_str(), "%dx%d", &o.rect_size.width, &o.rect_size.height) != 2 ||
+          o.rect_size.width <= 0 || o.rect_size.height <= 0)
+        usageError("--size: expected WxH with positive W and H, got '" + v + "'");
+    } else if (a == "--hfov") {
+      o.hfov = toDouble("--hfov", value());
+    } else if (a == "--vfov") {
+      o.vfov = toDouble("--vfov", value());
+    } else if (a == "--min-distance") {
+      o.min_distance = toDouble("--min-distance", value());
+    } else if (a == "--ply-frame") {
+      o.ply_frame = value();
+      if (o.ply_frame != "rectified" && o.ply_frame != "vehicle")
+        usageError("--ply-frame: rectified or vehicle, got '" + o.ply_frame + "'");
+    } else if (a == "--ply") {
+      o.ply = value();
+    } else if (a == "--no-ply") {
+      o.no_ply = true;
+    } else if (a == "--ascii") {
+      o.ascii = true;
+    } else if (a == "--focal") {
+      o.focal = toDouble("--focal", value());
+    } else if (a == "--baseline") {
+      o.baseline = toDouble("--baseline", value());
+    } else if (a == "--cx") {
+      o.cx = toDouble("--cx", value());
+    } else if (a == "--cy") {
+      o.cy = toDouble("--cy", value());
+    } else if (a == "--max-range") {
+      o.max_range = toDouble("--max-range", value());
+      if (!(o.max_range > 0.0)) usageError("--max-range: must be > 0");
+    } else if (a == "--zssd-window") {
+      o.zssd.window = toInt("--zssd-window", value());
+    } else if (a == "--zssd-levels") {
+      o.zssd.levels = toInt("--zssd-levels", value());
     } else if (a == "--quiet") {
       o.quiet = true;
     } else if (!a.empty() && a[0] == '-') {
@@ -188,27 +325,237 @@ Options parse(int argc, char** argv) {
     }
   }
   if (positional != 2) usageError("need LEFT and RIGHT images");
+  const int rigs = int(!o.rig.empty()) + int(!o.opencv_rig.empty()) + int(!o.ros_left.empty());
+  if (rigs > 1) usageError("give one of --rig, --opencv-rig and --ros-info");
+  if (o.rigMode()) {
+    if (o.focal != 0.0 || o.baseline != 0.0)
+      usageError("--focal/--baseline are for rectified pairs; with a rig the geometry is known");
+    if (o.dmin_set) usageError("--dmin: with a rig the range starts at 0 (see --min-distance)");
+    if (o.cost == "mi" || o.cost == "census+mi")
+      usageError("--cost " + o.cost +
+                 ": with a rig use census, census-cs, census-mean or "
+                 "census+gradient");
+    if (o.paths == 4) usageError("--paths 4: with a rig use 8 or 16");
+  } else {
+    if (o.rectify != "cylindrical" || o.ply_frame != "rectified")
+      usageError("--rectify and --ply-frame need a rig (--rig, --opencv-rig or --ros-info)");
+    if ((o.focal != 0.0) != (o.baseline != 0.0))
+      usageError("--focal and --baseline go together (the cloud of a rectified pair needs both)");
+    if (!o.ply.empty() && o.focal == 0.0)
+      usageError("--ply without a rig needs --focal F and --baseline B");
+  }
+  if (o.matcher == "zssd" && !o.right_out.empty())
+    usageError("--right-out: only with --matcher sgm");
   return o;
 }
 
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+/// What one matching produced (both modes).
+struct Outputs {
+  DisparityImage d, dr;
+  bool has_right = false;
+  float vis_dmin = 0.f, vis_dmax = 64.f;  // colour scale of PREFIX.png
+  std::string timing;                     // for the summary line
+  std::vector<io::PlyPoint> cloud;
+  bool has_cloud = false;
+};
+
+CensusParams censusParams(const Options& o) {
+  CensusParams cp;
+  cp.window_width = o.window_w;
+  cp.window_height = o.window_h;
+  if (o.cost == "census-cs") cp.mode = CensusMode::CenterSymmetric;
+  if (o.cost == "census-mean") cp.mode = CensusMode::Mean;
+  return cp;
+}
+
+// ------------------------------------------------------------------------------------------
+// Rectified pair
+// ------------------------------------------------------------------------------------------
+
 template <class Cost, int Paths>
 void run(const Options& o, const Image<std::uint8_t>& l, const Image<std::uint8_t>& r, Cost cost,
-         DisparityImage& d, DisparityImage& dr, SgmTimings& t) {
+         Outputs& out) {
   SemiGlobalMatcher<Cost, Paths> sgm(o.sgm, std::move(cost));
-  sgm.compute(l, r, DisparityRange::uniform(l.width(), o.dmin, o.dmax), d);
-  dr = sgm.rightDisparity();
-  t = sgm.timings();
+  sgm.compute(l, r, DisparityRange::uniform(l.width(), o.dmin, o.dmax), out.d);
+  out.dr = sgm.rightDisparity();
+  out.has_right = true;
+  const SgmTimings& t = sgm.timings();
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "%.1f ms (prepare %.1f, aggregate %.1f, post %.1f)", t.total_ms,
+                t.prepare_ms, t.aggregate_ms, t.post_ms);
+  out.timing = buf;
 }
 
 template <class Cost>
 void runPaths(const Options& o, const Image<std::uint8_t>& l, const Image<std::uint8_t>& r,
-              Cost cost, DisparityImage& d, DisparityImage& dr, SgmTimings& t) {
+              Cost cost, Outputs& out) {
   if (o.paths == 4)
-    run<Cost, 4>(o, l, r, std::move(cost), d, dr, t);
+    run<Cost, 4>(o, l, r, std::move(cost), out);
   else if (o.paths == 8)
-    run<Cost, 8>(o, l, r, std::move(cost), d, dr, t);
+    run<Cost, 8>(o, l, r, std::move(cost), out);
   else
-    run<Cost, 16>(o, l, r, std::move(cost), d, dr, t);
+    run<Cost, 16>(o, l, r, std::move(cost), out);
+}
+
+void runRectified(const Options& o, const Image<std::uint8_t>& l, const Image<std::uint8_t>& r,
+                  Outputs& out) {
+  require(o.dmax > o.dmin, "--dmin ", o.dmin, " / --dmax ", o.dmax,
+          ": the range [dmin, dmax) is empty");
+  out.vis_dmin = float(std::max(0, o.dmin));
+  out.vis_dmax = float(o.dmax);
+  if (o.matcher == "zssd") {
+    HierarchicalZssdParams zp = o.zssd;
+    zp.min_disparity = o.dmin;
+    zp.num_disparities = o.dmax - o.dmin;
+    HierarchicalZssd zssd(zp);
+    const auto t0 = Clock::now();
+    zssd.compute(l, r, out.d);
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.1f ms", msSince(t0));
+    out.timing = buf;
+  } else if (o.cost == "census" || o.cost == "census-cs" || o.cost == "census-mean") {
+    runPaths(o, l, r, CensusCost(censusParams(o)), out);
+  } else if (o.cost == "census+gradient") {
+    CensusGradientParams gp;
+    gp.census = censusParams(o);
+    runPaths(o, l, r, CensusGradientCost(gp), out);
+  } else {
+    Options o2 = o;
+    if (!o.p1_set) o2.sgm.p1 = MutualInformationCost::kDefaultP1;
+    if (!o.p2_set) o2.sgm.p2 = MutualInformationCost::kDefaultP2;
+    MiParams mp;
+    mp.census_weight = o.cost == "census+mi" ? 16 : 0;
+    mp.census = censusParams(o);
+    runPaths(o2, l, r, MutualInformationCost(mp), out);
+  }
+  if (o.focal != 0.0 && !o.no_ply) {
+    require(std::isfinite(o.focal) && o.focal > 0.0, "--focal must be positive, got ", o.focal);
+    require(std::isfinite(o.baseline) && o.baseline > 0.0, "--baseline must be positive, got ",
+            o.baseline);
+    const double cx = std::isnan(o.cx) ? 0.5 * (l.width() - 1) : o.cx;
+    const double cy = std::isnan(o.cy) ? 0.5 * (l.height() - 1) : o.cy;
+    const PinholeStereo<double> geometry(o.focal, o.focal, cx, cy, o.baseline);
+    TriangulationOptions topt;
+    topt.max_range = float(o.max_range);
+    DisparityTriangulator<PinholeStereo<double>> tri(geometry, Eigen::Isometry3d::Identity(), topt,
+                                                     l.size());
+    PointCloud cloud;
+    Image<float> depth, range;
+    tri.run(out.d, l.view(), cloud, depth, range);
+    cloudToPly(cloud, CloudFrame::kRectified, out.cloud);
+    out.has_cloud = true;
+  }
+}
+
+// ------------------------------------------------------------------------------------------
+// Pair with a rig: f6d::StereoPipeline (rectification, matching, lens mask, triangulation)
+// ------------------------------------------------------------------------------------------
+
+template <class Cam, class Virt, class Dense>
+struct ToolConfig {
+  using Camera = Cam;
+  using Virtual = Virt;
+  using DenseStereo = Dense;
+};
+
+/// Images of the rectified pair written by rig mode.
+struct RectifiedImages {
+  Image<std::uint8_t> left, right;
+  Image<Rgb8> pair;  // stacked, lens-invalid pixels tinted, epipolar lines
+};
+
+template <class Config, class MatcherParams>
+void runPipeline(const Options& o, const StereoRig<typename Config::Camera>& rig,
+                 const Image<std::uint8_t>& l, const Image<std::uint8_t>& r,
+                 const MatcherParams& mp, Outputs& out, RectifiedImages& ri) {
+  using Pipeline = StereoPipeline<Config>;
+  typename Pipeline::Params p;
+  p.rectification.size = o.rect_size;
+  p.rectification.hfov_deg = o.hfov;
+  p.rectification.vfov_deg = o.vfov;
+  p.range.min_distance = o.min_distance;
+  p.range.max_disparities = o.dmax_set ? o.dmax : 0;
+  p.matcher = mp;
+  p.triangulation.max_range = float(o.max_range);
+  Pipeline pipeline(rig, p);
+  StereoFrameResult res;
+  pipeline.prepareResult(res);  // buffers sized (and touched) before the timed frame
+  pipeline.process(l, r, res);
+  out.d = res.disparity;
+  out.vis_dmin = 0.f;
+  out.vis_dmax = float(std::max(1, pipeline.disparityRange().maxDisparity()));
+  const StereoTimings& t = res.timings;
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                "%s rectification %dx%d, disparities [0, %d) per column; tables %.1f ms once, "
+                "%.1f ms per frame (remap %.1f, match %.1f, mask %.1f, triangulate %.1f)",
+                Pipeline::kCylindrical ? "cylindrical" : "planar", o.rect_size.width,
+                o.rect_size.height, pipeline.disparityRange().maxDisparity(),
+                pipeline.buildMilliseconds(), t.total_ms, t.remap_ms, t.match_ms, t.mask_ms,
+                t.triangulate_ms);
+  out.timing = buf;
+  ri.left = res.left;
+  ri.right = res.right;
+  Image<Rgb8> a = viz::greyToRgb(res.left.view()), b = viz::greyToRgb(res.right.view());
+  viz::tintMasked(a.view(), pipeline.validMask(StereoSide::kLeft), viz::colors::kRed, 0.35f);
+  viz::tintMasked(b.view(), pipeline.validMask(StereoSide::kRight), viz::colors::kRed, 0.35f);
+  const int spacing = std::max(8, o.rect_size.height / 16);
+  viz::drawEpipolarLines(a.view(), spacing, viz::colors::kGreen, 0.8f);
+  viz::drawEpipolarLines(b.view(), spacing, viz::colors::kGreen, 0.8f);
+  ri.pair = viz::concatenate<Rgb8>({std::as_const(a).view(), std::as_const(b).view()},
+                                   viz::Layout::kStacked, 4, viz::colors::kWhite);
+  if (!o.no_ply) {
+    cloudToPly(res.cloud, o.ply_frame == "vehicle" ? CloudFrame::kVehicle : CloudFrame::kRectified,
+               out.cloud);
+    out.has_cloud = true;
+  }
+}
+
+template <class Cam, class Virt>
+void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Image<std::uint8_t>& l,
+                const Image<std::uint8_t>& r, Outputs& out, RectifiedImages& ri) {
+  if (o.matcher == "zssd") {
+    runPipeline<ToolConfig<Cam, Virt, HierarchicalZssd>>(o, rig, l, r, o.zssd, out, ri);
+    return;
+  }
+  auto sgm = [&](auto cost) {
+    using Cost = decltype(cost);
+    typename DenseStereoTraits<SemiGlobalMatcher<Cost, 8>>::Params mp;
+    mp.sgm = o.sgm;
+    mp.cost = cost;
+    if (o.paths == 8)
+      runPipeline<ToolConfig<Cam, Virt, SemiGlobalMatcher<Cost, 8>>>(o, rig, l, r, mp, out, ri);
+    else {
+      typename DenseStereoTraits<SemiGlobalMatcher<Cost, 16>>::Params mp16;
+      mp16.sgm = o.sgm;
+      mp16.cost = cost;
+      runPipeline<ToolConfig<Cam, Virt, SemiGlobalMatcher<Cost, 16>>>(o, rig, l, r, mp16, out, ri);
+    }
+  };
+  if (o.cost == "census+gradient") {
+    CensusGradientParams gp;
+    gp.census = censusParams(o);
+    sgm(CensusGradientCost(gp));
+  } else {
+    sgm(CensusCost(censusParams(o)));
+  }
+}
+
+io::AnyStereoRig loadRig(const Options& o, Size image_size) {
+  if (!o.rig.empty()) return io::readRig(o.rig);
+  if (!o.opencv_rig.empty()) return io::readOpenCvFisheyeStereo(o.opencv_rig, image_size);
+  return io::readRosCameraInfoPair(o.ros_left, o.ros_right);
+}
+
+std::string rigName(const Options& o) {
+  if (!o.rig.empty()) return o.rig;
+  if (!o.opencv_rig.empty()) return o.opencv_rig;
+  return o.ros_left + "' + '" + o.ros_right;
 }
 
 }  // namespace
@@ -221,48 +568,67 @@ int main(int argc, char** argv) {
     const Image<std::uint8_t> r = io::readGray8(o.right);
     require(l.size() == r.size(), "the images differ in size: '", o.left, "' is ", l.width(), "x",
             l.height(), ", '", o.right, "' is ", r.width(), "x", r.height());
-    CensusParams cp;
-    cp.window_width = o.window_w;
-    cp.window_height = o.window_h;
-    DisparityImage d, dr;
-    SgmTimings t;
-    if (o.cost == "census" || o.cost == "census-cs" || o.cost == "census-mean") {
-      if (o.cost == "census-cs") cp.mode = CensusMode::CenterSymmetric;
-      if (o.cost == "census-mean") cp.mode = CensusMode::Mean;
-      runPaths(o, l, r, CensusCost(cp), d, dr, t);
-    } else if (o.cost == "census+gradient") {
-      CensusGradientParams gp;
-      gp.census = cp;
-      runPaths(o, l, r, CensusGradientCost(gp), d, dr, t);
+    Outputs out;
+    RectifiedImages ri;
+    if (o.rigMode()) {
+      const io::AnyStereoRig rig = loadRig(o, l.size());
+      std::visit(
+          [&](const auto& typed) {
+            require(typed.image_size == l.size(), "rig '", rigName(o), "' is for ",
+                    typed.image_size.width, "x", typed.image_size.height, " images, but '", o.left,
+                    "' is ", l.width(), "x", l.height());
+            using Cam = std::decay_t<decltype(typed.left)>;
+            if (o.rectify == "planar")
+              runVirtual<Cam, Pinhole<double>>(o, typed, l, r, out, ri);
+            else
+              runVirtual<Cam, Cylindrical<double>>(o, typed, l, r, out, ri);
+          },
+          rig);
     } else {
-      SgmParams sp = o.sgm;
-      if (!o.p1_set) sp.p1 = MutualInformationCost::kDefaultP1;
-      if (!o.p2_set) sp.p2 = MutualInformationCost::kDefaultP2;
-      Options o2 = o;
-      o2.sgm = sp;
-      MiParams mp;
-      mp.census_weight = o.cost == "census+mi" ? 16 : 0;
-      mp.census = cp;
-      runPaths(o2, l, r, MutualInformationCost(mp), d, dr, t);
+      runRectified(o, l, r, out);
     }
+    std::vector<std::string> written;
     Image<float> f;
-    d.toFloat(f);
+    out.d.toFloat(f);
     io::writePfm(o.out + ".pfm", std::as_const(f).view());
+    written.push_back(o.out + ".pfm");
     Image<Rgb8> c;
-    colorizeDisparity(d, float(std::max(0, o.dmin)), float(o.dmax), c);
+    colorizeDisparity(out.d, out.vis_dmin, out.vis_dmax, c);
     io::writeImage(o.out + ".png", std::as_const(c).view());
-    if (!o.right_out.empty()) {
-      Image<float> fr;
-      dr.toFloat(fr);
-      io::writePfm(o.right_out, std::as_const(fr).view());
+    written.push_back(o.out + ".png");
+    if (o.rigMode()) {
+      io::writeImage(o.out + "_left.png", std::as_const(ri.left).view());
+      io::writeImage(o.out + "_right.png", std::as_const(ri.right).view());
+      io::writeImage(o.out + "_rectified.png", std::as_const(ri.pair).view());
+      written.insert(written.end(),
+                     {o.out + "_left.png", o.out + "_right.png", o.out + "_rectified.png"});
     }
-    if (!o.quiet)
-      std::printf(
-          "%s: %dx%d, disparities [%d, %d), cost %s, %d paths: %.1f%% matched, %.1f ms "
-          "(prepare %.1f, aggregate %.1f, post %.1f), %d threads -> %s.pfm, %s.png\n",
-          o.left.c_str(), l.width(), l.height(), o.dmin, o.dmax, o.cost.c_str(), o.paths,
-          100.0 * double(d.countValid()) / double(d.width() * d.height()), t.total_ms, t.prepare_ms,
-          t.aggregate_ms, t.post_ms, numThreads(), o.out.c_str(), o.out.c_str());
+    if (!o.right_out.empty() && out.has_right) {
+      Image<float> fr;
+      out.dr.toFloat(fr);
+      io::writePfm(o.right_out, std::as_const(fr).view());
+      written.push_back(o.right_out);
+    }
+    if (out.has_cloud) {
+      const std::string ply = o.ply.empty() ? o.out + ".ply" : o.ply;
+      io::PlyOptions po;
+      po.binary = !o.ascii;
+      po.sigma = true;
+      po.comment = "f6d-stereo " + o.left + " " + o.right;
+      io::writePly(ply, out.cloud, po);
+      written.push_back(ply + " (" + std::to_string(out.cloud.size()) + " points)");
+    }
+    if (!o.quiet) {
+      std::printf("%s: %dx%d, %s, %s: %.1f%% matched, %s, %d threads\n", o.left.c_str(), l.width(),
+                  l.height(),
+                  o.matcher == "zssd"
+                      ? "hierarchical zssd"
+                      : (o.cost + ", " + std::to_string(o.paths) + " paths").c_str(),
+                  o.rigMode() ? ("rig '" + rigName(o) + "'").c_str() : "rectified pair",
+                  100.0 * double(out.d.countValid()) / double(out.d.width() * out.d.height()),
+                  out.timing.c_str(), numThreads());
+      for (const std::string& w : written) std::printf("  wrote %s\n", w.c_str());
+    }
   } catch (const Error& e) {
     std::fprintf(stderr, "f6d-stereo: error: %s\n", e.what());
     return 1;

@@ -1,0 +1,105 @@
+#!/usr/bin/env bash
+# End-to-end tests of f6d-stereo (registered by tools/CMakeLists.txt).
+#
+#   stereo_tool.sh CASE BIN_DIR DATA_DIR WORK_DIR
+#
+# CASE: errors     bad input gives exit code 1 and a message naming the input (or 2 for usage)
+#       middlebury venus through the tool, scored by f6d-eval-stereo against the ground truth
+#       demo       the demo's fisheye pair and rig file: the tool's disparity is the demo's
+#                  (the same StereoPipeline), and its cloud has the demo's points
+#       ros        a real fisheye pair with the ROS camera_info pair: rectified, matched, cloud
+# Exit 0 pass, 1 fail, 77 skipped (data missing).
+set -u
+case_name=$1 bin=$2 data=$3 work=$4
+rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
+fail() { echo "FAIL: $*"; exit 1; }
+
+# expect CODE PATTERN CMD...: CMD exits with CODE and its stderr contains PATTERN.
+expect() {
+  local code=$1 pattern=$2
+  shift 2
+  "$@" >out.txt 2>err.txt
+  local rc=$?
+  [ "$rc" -eq "$code" ] || fail "'$*' exited $rc, expected $code; stderr: $(head -c 400 err.txt)"
+  grep -q -- "$pattern" err.txt || fail "'$*': stderr lacks '$pattern': $(head -c 400 err.txt)"
+  echo "ok: $* -> $rc: $(head -n 1 err.txt)"
+}
+
+# ply_vertices FILE: the vertex count of a PLY header.
+ply_vertices() { head -c 4096 "$1" | tr -d '\0' | awk '/^element vertex/ { print $3; exit }'; }
+
+S="$bin/f6d-stereo"
+mb="$data/middlebury_v2/venus"
+ros="$data/fisheye_stereo_ros/stereo"
+case "$case_name" in
+errors)
+  printf 'P5\n4 4\n255\n' >truncated.pgm
+  printf 'not: [a rig' >garbage.yaml
+  printf 'f6d_rig: 1\nmodel: equidistant\nimage_size: [64, 48]\n' >incomplete.yaml
+  cat >small_rig.yaml <<'RIG'
+f6d_rig: 1
+model: pinhole
+image_size: [64, 48]
+left: {fx: 50, fy: 50, cx: 31.5, cy: 23.5}
+right: {fx: 50, fy: 50, cx: 31.5, cy: 23.5}
+T_left_right:
+  rotation: [1, 0, 0, 0, 1, 0, 0, 0, 1]
+  translation: [0.2, 0, 0]
+RIG
+  expect 1 "missing_left.png" "$S" missing_left.png missing_right.png
+  expect 1 "truncated.pgm" "$S" truncated.pgm truncated.pgm
+  expect 2 "need LEFT and RIGHT" "$S" only_one.png
+  expect 2 "unknown option" "$S" a.png b.png --bogus
+  expect 2 "--paths" "$S" a.png b.png --paths 5
+  expect 2 "--ply without a rig" "$S" a.png b.png --ply x.ply
+  expect 2 "give one of" "$S" a.png b.png --rig a.yaml --opencv-rig b.yml
+  if [ -f "$mb/im2.png" ]; then
+    expect 1 "differ in size" "$S" "$mb/im2.png" "$data/middlebury_v2/tsukuba/im6.png"
+    expect 1 "garbage.yaml" "$S" "$mb/im2.png" "$mb/im6.png" --rig garbage.yaml
+    expect 1 "missing key" "$S" "$mb/im2.png" "$mb/im6.png" --rig incomplete.yaml
+    expect 1 "no_such_rig.yaml" "$S" "$mb/im2.png" "$mb/im6.png" --rig no_such_rig.yaml
+    expect 1 "is for 64x48 images" "$S" "$mb/im2.png" "$mb/im6.png" --rig small_rig.yaml
+  fi
+  ;;
+middlebury)
+  [ -f "$mb/im2.png" ] || { echo "skipped: $mb missing"; exit 77; }
+  "$S" "$mb/im2.png" "$mb/im6.png" -o venus --preset accurate --dmax 32 --focal 400 \
+    --baseline 0.16 || fail "f6d-stereo on venus"
+  for f in venus.pfm venus.png venus.ply; do [ -s "$f" ] || fail "$f not written"; done
+  n=$(ply_vertices venus.ply)
+  [ "${n:-0}" -gt 100000 ] || fail "venus.ply has ${n:-no} vertices"
+  "$bin/f6d-eval-stereo" venus.pfm --middlebury "$mb" --json >eval.txt || fail "f6d-eval-stereo"
+  tail -n 1 eval.txt
+  # bad-1 on non-occluded pixels against the ground truth: the accurate preset has 0.79 %.
+  bad=$(tail -n 1 eval.txt | sed -n 's/.*"nonocc":{[^}]*"bad1":\([0-9.eE+-]*\).*/\1/p')
+  [ -n "$bad" ] || fail "no nonocc bad1 in the JSON"
+  awk -v b="$bad" 'BEGIN { exit !(b < 2.0) }' || fail "venus bad-1 $bad % >= 2 %"
+  echo "ok: venus bad-1 (non-occluded) $bad %"
+  ;;
+demo)
+  "$bin/f6d-demo" --out demo --scale 0.5 >demo.txt || fail "f6d-demo"
+  [ -s demo/rig.yaml ] || fail "the demo wrote no rig.yaml"
+  "$S" demo/left.png demo/right.png --rig demo/rig.yaml -o tool --size 814x200 \
+    --ply-frame vehicle || fail "f6d-stereo --rig"
+  for f in tool.pfm tool.png tool_left.png tool_right.png tool_rectified.png tool.ply; do
+    [ -s "$f" ] || fail "$f not written"
+  done
+  cmp tool.pfm demo/disparity_sgm.pfm || fail "the tool's disparity differs from the demo's"
+  a=$(ply_vertices tool.ply) b=$(ply_vertices demo/cloud_sgm.ply)
+  [ -n "$a" ] && [ "$a" = "$b" ] || fail "cloud sizes differ: tool $a, demo $b"
+  echo "ok: disparity identical to the demo's, $a points"
+  ;;
+ros)
+  [ -f "$ros/left.yaml" ] || { echo "skipped: $ros missing"; exit 77; }
+  "$S" "$ros/left-0000.png" "$ros/right-0000.png" --ros-info "$ros/left.yaml" "$ros/right.yaml" \
+    -o ros --size 800x300 --hfov 160 --vfov 60 --min-distance 0.6 || fail "f6d-stereo --ros-info"
+  for f in ros.pfm ros.png ros_rectified.png ros.ply; do [ -s "$f" ] || fail "$f not written"; done
+  n=$(ply_vertices ros.ply)
+  [ "${n:-0}" -gt 100000 ] || fail "ros.ply has ${n:-no} of 240000 possible vertices"
+  echo "ok: $n points"
+  ;;
+*)
+  fail "unknown case '$case_name'"
+  ;;
+esac
+echo PASS
