@@ -21,6 +21,7 @@
 #include <cstring>
 #include <limits>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <variant>
 #include <vector>
@@ -524,18 +525,17 @@ void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Image<std::ui
     return;
   }
   auto sgm = [&](auto cost) {
-    using Cost = decltype(cost);
-    typename DenseStereoTraits<SemiGlobalMatcher<Cost, 8>>::Params mp;
-    mp.sgm = o.sgm;
-    mp.cost = cost;
+    auto withPaths = [&](auto paths) {
+      using Matcher = SemiGlobalMatcher<decltype(cost), decltype(paths)::value>;
+      typename DenseStereoTraits<Matcher>::Params mp;
+      mp.sgm = o.sgm;
+      mp.cost = cost;
+      runPipeline<ToolConfig<Cam, Virt, Matcher>>(o, rig, l, r, mp, out, ri);
+    };
     if (o.paths == 8)
-      runPipeline<ToolConfig<Cam, Virt, SemiGlobalMatcher<Cost, 8>>>(o, rig, l, r, mp, out, ri);
-    else {
-      typename DenseStereoTraits<SemiGlobalMatcher<Cost, 16>>::Params mp16;
-      mp16.sgm = o.sgm;
-      mp16.cost = cost;
-      runPipeline<ToolConfig<Cam, Virt, SemiGlobalMatcher<Cost, 16>>>(o, rig, l, r, mp16, out, ri);
-    }
+      withPaths(std::integral_constant<int, 8>());
+    else
+      withPaths(std::integral_constant<int, 16>());
   };
   if (o.cost == "census+gradient") {
     CensusGradientParams gp;
