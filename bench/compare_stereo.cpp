@@ -46,6 +46,7 @@
 #include "f6d/sim/scenes.hpp"
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/census_gradient.hpp"
+#include "f6d/stereo/cost/cross_aggregation.hpp"
 #include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/stereo/eval.hpp"
 #include "f6d/stereo/postprocess.hpp"
@@ -130,7 +131,21 @@ DisparityImage opencvFilled(const cv::Mat& l, const cv::Mat& r, int mode, bool f
   return d;
 }
 
-/// f6d's "accurate" preset (docs/stereo.md, f6d-stereo --preset accurate).
+/// The cost of f6d's "accurate" preset: census 9x7 + gradient, cross-based aggregation with
+/// small supports (L1 9, L2 5, tau1 20, tau2 6, 2 iterations; docs/stereo.md).
+using AccurateCost = CrossAggregatedCost<CensusGradientCost>;
+CrossAggregationParams accurateAggregation() {
+  CrossAggregationParams a;
+  a.l1 = 9;
+  a.l2 = 5;
+  a.tau1 = 20;
+  a.tau2 = 6;
+  a.iterations = 2;
+  return a;
+}
+
+/// f6d's "accurate" preset (docs/stereo.md, f6d-stereo --preset accurate): these SGM
+/// parameters, 16 paths, AccurateCost.
 SgmParams accurateParams() {
   SgmParams p;
   p.p1 = 10;
@@ -310,14 +325,35 @@ int main(int argc, char** argv) {
           "pixels non-occluded\n",
           kNumDisp);
       std::vector<Row> rows;
-      Row ours{"f6d SGM accurate (census+grad, 16p)", {}, {}};
+      Row ours{"f6d SGM accurate (c+g+xagg, 16p)", {}, {}};
+      // The accurate preset without the aggregation (the preset before cross aggregation) and
+      // with Mei 2011's larger supports (L1 34, L2 17, 4 iterations), same SGM parameters.
+      Row plain{"f6d SGM census+grad, 16p", {}, {}};
+      Row xmei{"f6d c+g+xagg Mei L34 4it, 16p", {}, {}};
       Row census{"f6d SGM census 9x7, 8p, filled", {}, {}};
       Row mi{"f6d SGM HMI, 8p, filled", {}, {}};
+      double t_ours = 0, t_plain = 0, t_mei = 0;
+      auto msSince = [](std::chrono::steady_clock::time_point t0) {
+        return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+            .count();
+      };
       for (const auto& s : scenes) {
-        StereoScores sc =
-            runF6d<CensusGradientCost, 16>(s, s.right, accurateParams(), CensusGradientCost());
+        auto t0 = std::chrono::steady_clock::now();
+        StereoScores sc = runF6d<AccurateCost, 16>(s, s.right, accurateParams(),
+                                                   AccurateCost(accurateAggregation()));
+        t_ours += msSince(t0) / 6;
         ours.nonocc.push_back(sc.nonocc.bad1);
         ours.all.push_back(sc.all.bad1);
+        t0 = std::chrono::steady_clock::now();
+        sc = runF6d<CensusGradientCost, 16>(s, s.right, accurateParams(), CensusGradientCost());
+        t_plain += msSince(t0) / 6;
+        plain.nonocc.push_back(sc.nonocc.bad1);
+        plain.all.push_back(sc.all.bad1);
+        t0 = std::chrono::steady_clock::now();
+        sc = runF6d<AccurateCost, 16>(s, s.right, accurateParams(), AccurateCost());
+        t_mei += msSince(t0) / 6;
+        xmei.nonocc.push_back(sc.nonocc.bad1);
+        xmei.all.push_back(sc.all.bad1);
         SgmParams cp = accurateParams();
         sc = runF6d<CensusCost, 8>(s, s.right, cp, CensusCost());
         census.nonocc.push_back(sc.nonocc.bad1);
@@ -330,6 +366,8 @@ int main(int argc, char** argv) {
         mi.all.push_back(sc.all.bad1);
       }
       rows.push_back(ours);
+      rows.push_back(plain);
+      rows.push_back(xmei);
       rows.push_back(census);
       rows.push_back(mi);
       Row best_cv;
@@ -346,6 +384,10 @@ int main(int argc, char** argv) {
         rows.push_back(r);
       }
       printTable(rows);
+      std::printf(
+          "  time per pair (mean, matcher construction to disparity, %d threads): f6d accurate "
+          "%.1f ms, census+grad %.1f ms, xagg Mei %.1f ms\n",
+          numThreads(), t_ours, t_plain, t_mei);
       int better = 0;
       for (std::size_t i = 0; i < ours.nonocc.size(); ++i)
         better += ours.nonocc[i] < best_cv.nonocc[i];
@@ -395,6 +437,9 @@ int main(int argc, char** argv) {
       f6dRun(
           "f6d census+gradient, 16 paths", [] { return CensusGradientCost(); }, accurateParams(),
           std::integral_constant<int, 16>());
+      f6dRun(
+          "f6d accurate (c+g+xagg), 16 paths", [] { return AccurateCost(accurateAggregation()); },
+          accurateParams(), std::integral_constant<int, 16>());
       for (int mode : {cv::StereoSGBM::MODE_SGBM, cv::StereoSGBM::MODE_HH4}) {
         Rad r{std::string("OpenCV ") + modeName(mode) + " bs1"};
         for (const auto& s : scenes) {
