@@ -269,6 +269,18 @@ TEST_CASE("cross aggregation: the SGM sets the range; outside it costs are maxCo
   for (int j = 16; j < tl.ve[std::size_t(x)]; ++j)
     CHECK(int(row[std::size_t(tl.off[std::size_t(x)] + j)]) == sgm.cost().maxCost());
   CHECK(sgm.workspaceBytes() > sgm.cost().workspaceBytes());
+  // A copy carries the configuration; prepared again it gives the same rows.
+  X copy = sgm.cost();
+  CHECK(copy.minDisparity() == 0);
+  copy.prepare(l.view(), r.view());
+  std::vector<std::uint8_t> row2(row.size());
+  long differ = 0;
+  for (int y = 0; y < l.height(); ++y) {
+    sgm.cost().costRow(y, tl.layout, row.data());
+    copy.costRow(y, tl.layout, row2.data());
+    differ += row != row2;
+  }
+  CHECK(differ == 0);
 }
 
 TEST_CASE("cross aggregation: bad input throws InvalidArgument") {

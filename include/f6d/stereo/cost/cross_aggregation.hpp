@@ -74,7 +74,9 @@
 namespace f6d::stereo {
 
 /// Parameters of CrossAggregatedCost; defaults: Mei et al. 2011 (Section 4, at Middlebury
-/// resolution).
+/// resolution). f6d's `accurate` preset uses smaller supports, L1 9, L2 5, 2 iterations (long
+/// arms and many iterations assume fronto-parallel surfaces and fail on slanted ones such as
+/// the road of the rendered fisheye set; docs/stereo.md, "Choice of parameters").
 struct CrossAggregationParams {
   int l1 = 34;         ///< L1: arm pixels at distance s < L1, 2..64
   int l2 = 17;         ///< L2: beyond it the stricter tau2 applies, 1..L1
@@ -146,6 +148,23 @@ class CrossAggregatedCost {
   /// Throws InvalidArgument for bad parameters.
   explicit CrossAggregatedCost(CrossAggregationParams p = {}, Base base = Base())
       : params_(checked(p)), base_(std::move(base)) {}
+
+  /// Copies the configuration (parameters, Base, disparity interval), not the workspaces: a
+  /// copy must be prepared before costRow(), like a new object. Needs a copyable Base.
+  CrossAggregatedCost(const CrossAggregatedCost& o)
+      : params_(o.params_), base_(o.base_), d0_(o.d0_), d1_(o.d1_) {}
+  CrossAggregatedCost& operator=(const CrossAggregatedCost& o) {
+    if (this != &o) {
+      params_ = o.params_;
+      base_ = o.base_;
+      d0_ = o.d0_;
+      d1_ = o.d1_;
+      w_ = h_ = 0;
+    }
+    return *this;
+  }
+  CrossAggregatedCost(CrossAggregatedCost&&) noexcept = default;
+  CrossAggregatedCost& operator=(CrossAggregatedCost&&) noexcept = default;
 
   const CrossAggregationParams& params() const noexcept { return params_; }
   Base& base() noexcept { return base_; }
