@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <new>
 #include <random>
+#include <type_traits>
 #include <vector>
 
 #include "f6d/camera/rectified_stereo.hpp"
@@ -172,26 +173,33 @@ void checkIsasAgree(const SgmParams& p, unsigned seed, Cost cost = Cost()) {
     }
     const DisparityRange range =
         variant == 0 ? DisparityRange::uniform(w, 0, 96) : randomRange(w, rng);
+    // The reference and the SIMD matchers run with different thread counts (1, 2, 3).
+    const int saved = numThreads();
+    setNumThreads(2 - variant % 2);
     DisparityImage d0, r0;
     runMatcher<Isa::Scalar, Paths, Cost>(l, r, range, p, d0, r0, cost);
     if (variant < 2) CHECK(d0.countValid() > std::size_t(w * h / 10));
     CHECK(r0.countValid() > 0);
-#if F6D_STEREO_HAVE_AVX2
-    {
+    auto compare = [&](auto isa_tag) {
+      constexpr Isa I = decltype(isa_tag)::value;
+      setNumThreads(1 + variant);
       DisparityImage d1, r1;
-      runMatcher<Isa::Avx2, Paths, Cost>(l, r, range, p, d1, r1, cost);
+      runMatcher<I, Paths, Cost>(l, r, range, p, d1, r1, cost);
+      INFO(isaName(I) << " variant " << variant << " threads " << (1 + variant));
       CHECK(sameDisparity(d0, d1));
       CHECK(sameDisparity(r0, r1));
-    }
+    };
+    (void)compare;
+#if F6D_STEREO_HAVE_SSE2
+    compare(std::integral_constant<Isa, Isa::Sse2>());
+#endif
+#if F6D_STEREO_HAVE_AVX2
+    compare(std::integral_constant<Isa, Isa::Avx2>());
 #endif
 #if F6D_STEREO_HAVE_AVX512
-    {
-      DisparityImage d2, r2;
-      runMatcher<Isa::Avx512, Paths, Cost>(l, r, range, p, d2, r2, cost);
-      CHECK(sameDisparity(d0, d2));
-      CHECK(sameDisparity(r0, r2));
-    }
+    compare(std::integral_constant<Isa, Isa::Avx512>());
 #endif
+    setNumThreads(saved);
   }
 }
 

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <type_traits>
 #include <vector>
 
 #include "f6d/stereo/cost/census.hpp"
@@ -97,6 +98,11 @@ void checkCostRowsAgree(Cost& cost, unsigned seed) {
         for (int k = t.vb[std::size_t(x)]; k < t.ve[std::size_t(x)]; ++k)
           REQUIRE(int(a[std::size_t(t.off[std::size_t(x)] + k - t.sb[std::size_t(x)])]) <=
                   cost.maxCost());
+#if F6D_STEREO_HAVE_SSE2
+      std::fill(b.data(), b.data() + t.L.row_size, std::uint8_t(0xA5));
+      cost.template costRowIsa<Isa::Sse2>(y, t.L, b.data());
+      REQUIRE(std::equal(a.data(), a.data() + t.L.row_size, b.data()));
+#endif
 #if F6D_STEREO_HAVE_AVX2
       cost.template costRowIsa<Isa::Avx2>(y, t.L, b.data());
       REQUIRE(std::equal(a.data(), a.data() + t.L.row_size, b.data()));
@@ -316,6 +322,15 @@ TEST_CASE("SGM kernels: every ISA against the scalar reference on random data",
           REQUIRE(args.s_min == a0.s_min);
         };
         (void)check;
+#if F6D_STEREO_HAVE_SSE2
+        {
+          std::copy(prev.data(), prev.data() + ND * dp, c1.data());
+          auto a3 = make(c1, s1, in_place);
+          for (int i = 0; i < ND; ++i) a3.p2[i] = a0.p2[i];
+          aggregateColumn<Isa::Sse2, false>(a3);
+          check(a3);
+        }
+#endif
 #if F6D_STEREO_HAVE_AVX2
         {
           std::copy(prev.data(), prev.data() + ND * dp, c1.data());
@@ -349,6 +364,9 @@ TEST_CASE("SGM kernels: every ISA against the scalar reference on random data",
             REQUIRE(w.s_second >= s_inf);
         };
         (void)checkWta;
+#if F6D_STEREO_HAVE_SSE2
+        checkWta(wtaColumn<Isa::Sse2>(s0.data(), n, a - sb, b - sb, a0.s_min));
+#endif
 #if F6D_STEREO_HAVE_AVX2
         checkWta(wtaColumn<Isa::Avx2>(s0.data(), n, a - sb, b - sb, a0.s_min));
 #endif
@@ -361,6 +379,58 @@ TEST_CASE("SGM kernels: every ISA against the scalar reference on random data",
   run(std::uint8_t(0), std::uint8_t(0));
   run(std::uint16_t(0), std::uint8_t(0));
   run(std::uint16_t(0), std::uint16_t(0));
+}
+
+TEST_CASE("SGM right-image winner: every ISA against the scalar reference on random sums",
+          "[stereo][simd][kernels]") {
+  // Random spans (multiples of 64, some empty) and sums from a small range, so that equal sums
+  // (ties broken towards the smaller disparity) are frequent.
+  using namespace f6d::stereo::detail;
+  std::mt19937 rng(17);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int w = 40 + int(rng() % 90), d_base = int(rng() % 41) - 20;
+    const auto nw = static_cast<std::size_t>(w);
+    std::vector<std::int32_t> sb(nw), se(nw);
+    std::vector<std::int64_t> off(nw);
+    std::int64_t o = 0;
+    for (int x = 0; x < w; ++x) {
+      const int a = int(rng() % 4) * 64, len = int(rng() % 4) * 64;
+      sb[std::size_t(x)] = a;
+      se[std::size_t(x)] = a + len;
+      off[std::size_t(x)] = o;
+      o += len;
+    }
+    AlignedBuffer<std::uint16_t> srow{std::size_t(std::max<std::int64_t>(o, 64))};
+    const unsigned range = trial % 2 == 0 ? 8u : 5000u;
+    for (std::int64_t i = 0; i < o; ++i) srow[std::size_t(i)] = std::uint16_t(rng() % range);
+    const RowSpans L{w, d_base, sb.data(), se.data(), off.data()};
+    const std::size_t nr = std::size_t(w + 16 * kCostChunk);  // j in [-20, w + 404 + 32)
+    auto run = [&](auto isa_tag, std::vector<std::uint16_t>& rc, std::vector<std::int16_t>& rd) {
+      rc.assign(nr, kInfCost);
+      rd.assign(nr, std::int16_t(-32768));
+      wtaRightRow<decltype(isa_tag)::value>(srow.data(), L, rc.data() + 8 * kCostChunk,
+                                            rd.data() + 8 * kCostChunk);
+    };
+    std::vector<std::uint16_t> rc0, rc1;
+    std::vector<std::int16_t> rd0, rd1;
+    run(std::integral_constant<Isa, Isa::Scalar>(), rc0, rd0);
+    auto compare = [&](auto isa_tag) {
+      run(isa_tag, rc1, rd1);
+      INFO(isaName(decltype(isa_tag)::value) << " trial " << trial);
+      REQUIRE(rc0 == rc1);
+      REQUIRE(rd0 == rd1);
+    };
+    (void)compare;
+#if F6D_STEREO_HAVE_SSE2
+    compare(std::integral_constant<Isa, Isa::Sse2>());
+#endif
+#if F6D_STEREO_HAVE_AVX2
+    compare(std::integral_constant<Isa, Isa::Avx2>());
+#endif
+#if F6D_STEREO_HAVE_AVX512
+    compare(std::integral_constant<Isa, Isa::Avx512>());
+#endif
+  }
 }
 
 TEST_CASE("Mutual information learns a monotonic intensity mapping", "[stereo][cost][mi]") {

@@ -13,8 +13,9 @@
 /// two cameras and to vignetting that varies slowly over the window.
 ///
 /// Policy of the matching-cost concept (cost/concept.hpp), cost_type = std::uint8_t.
-/// costRow() is vectorised for AVX-512 (VPOPCNTDQ) and AVX2 (nibble look-up popcount), each
-/// tested bit-exact against the scalar reference (costRowIsa<Isa::Scalar>).
+/// costRow() is vectorised for AVX-512 (VPOPCNTDQ), AVX2 (nibble look-up popcount) and SSE2
+/// (SWAR popcount, the x86-64 baseline), each tested bit-exact against the scalar reference
+/// (costRowIsa<Isa::Scalar>).
 ///
 /// Threading: prepare(left, right, team, threads) transforms the two images on two threads
 /// (results independent of the thread count); costRow() is const and re-entrant.
@@ -286,6 +287,41 @@ inline int popcount64(std::uint64_t v) noexcept {
 #endif
 }
 
+#if F6D_STEREO_HAVE_SSE2
+/// Bit counts of every byte of v (SWAR: pairs, nibbles, bytes; each result in [0, 8]).
+inline __m128i popcountEpi8Sse2(__m128i v) {
+  const __m128i m1 = _mm_set1_epi8(0x55), m2 = _mm_set1_epi8(0x33), m4 = _mm_set1_epi8(0x0f);
+  v = _mm_sub_epi8(v, _mm_and_si128(_mm_srli_epi16(v, 1), m1));
+  v = _mm_add_epi8(_mm_and_si128(v, m2), _mm_and_si128(_mm_srli_epi16(v, 2), m2));
+  return _mm_and_si128(_mm_add_epi8(v, _mm_srli_epi16(v, 4)), m4);
+}
+/// 16 costs popcount(l ^ r[k]), k = 0..15, as 16 bytes in order (64-bit descriptors).
+inline __m128i censusCost16Sse2(__m128i l, const std::uint64_t* r) {
+  __m128i c[8];  // qword popcounts (< 65, low word of each qword)
+  for (int i = 0; i < 8; ++i)
+    c[i] = _mm_sad_epu8(popcountEpi8Sse2(_mm_xor_si128(
+                            l, _mm_loadu_si128(reinterpret_cast<const __m128i*>(r) + i))),
+                        _mm_setzero_si128());
+  // dwords [a 0 b 0] and [c 0 d 0] -> words [a 0 b 0 c 0 d 0] (= dwords a b c d) -> ...
+  const __m128i w01 = _mm_packs_epi32(c[0], c[1]), w23 = _mm_packs_epi32(c[2], c[3]);
+  const __m128i w45 = _mm_packs_epi32(c[4], c[5]), w67 = _mm_packs_epi32(c[6], c[7]);
+  const __m128i lo = _mm_packs_epi32(w01, w23), hi = _mm_packs_epi32(w45, w67);  // 8 words each
+  return _mm_packus_epi16(lo, hi);
+}
+/// 16 costs popcount(l ^ r[k]), k = 0..15, as 16 bytes in order (32-bit descriptors).
+inline __m128i censusCost16Sse2(__m128i l, const std::uint32_t* r) {
+  const __m128i ones = _mm_set1_epi16(1), low = _mm_set1_epi16(0xFF);
+  __m128i c[4];  // dword popcounts
+  for (int i = 0; i < 4; ++i) {
+    const __m128i b = popcountEpi8Sse2(
+        _mm_xor_si128(l, _mm_loadu_si128(reinterpret_cast<const __m128i*>(r) + i)));
+    const __m128i w = _mm_add_epi16(_mm_and_si128(b, low), _mm_srli_epi16(b, 8));
+    c[i] = _mm_madd_epi16(w, ones);
+  }
+  return _mm_packus_epi16(_mm_packs_epi32(c[0], c[1]), _mm_packs_epi32(c[2], c[3]));
+}
+#endif
+
 #if F6D_STEREO_HAVE_AVX2
 /// Popcount of each 64-bit lane (nibble look-up table, Mula's method).
 inline __m256i popcountEpi64Avx2(__m256i v) {
@@ -386,6 +422,13 @@ void CensusCost::costRowIsa(int y, const CostRowLayout& layout, cost_type* out) 
       }
     }
 #endif
+#if F6D_STEREO_HAVE_SSE2
+    else if constexpr (I == Isa::Sse2) {
+      const __m128i vl = _mm_set1_epi64x(static_cast<long long>(l));
+      for (int k = sb; k < se; k += 16)
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(o + k), detail::censusCost16Sse2(vl, r + k));
+    }
+#endif
   }
 }
 
@@ -444,6 +487,13 @@ void CensusCost::costRow32(int y, const CostRowLayout& layout, cost_type* out) c
             _mm256_permutevar8x32_epi32(b, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7));
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + k), fixed);
       }
+    }
+#endif
+#if F6D_STEREO_HAVE_SSE2
+    if constexpr (I == Isa::Sse2) {
+      const __m128i vl = _mm_set1_epi32(static_cast<int>(l));
+      for (; k < se; k += 16)
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(o + k), detail::censusCost16Sse2(vl, r + k));
     }
 #endif
     for (; k < se; ++k) o[k] = cost_type(detail::popcount64(std::uint64_t(l ^ r[k])));

@@ -17,7 +17,7 @@
 /// strongly different cameras use CensusCost or MutualInformationCost.
 ///
 /// Policy of the matching-cost concept (cost/concept.hpp), cost_type = std::uint8_t; costRow()
-/// has scalar, AVX2 and AVX-512 versions, tested bit-exact (costRowIsa<Isa>).
+/// has scalar, SSE2, AVX2 and AVX-512 versions, tested bit-exact (costRowIsa<Isa>).
 /// Threading: prepare() may use two threads (team form); costRow() is const and re-entrant.
 
 #include <algorithm>
@@ -263,6 +263,43 @@ void CensusGradientCost::costRowIsa(int y, const CostRowLayout& layout, cost_typ
         const __m256i hi = half(_mm256_unpackhi_epi8(c, zero), _mm256_unpackhi_epi8(g, zero),
                                 _mm256_unpackhi_epi8(in, zero));
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + k), _mm256_packus_epi16(lo, hi));
+      }
+    }
+#endif
+#if F6D_STEREO_HAVE_SSE2
+    if constexpr (I == Isa::Sse2) {
+      const __m128i zero = _mm_setzero_si128();
+      const __m128i vgu = _mm_set1_epi8(char(gu)), vgu0 = _mm_set1_epi8(char(gu0)),
+                    vgu1 = _mm_set1_epi8(char(gu1));
+      const __m128i viu = _mm_set1_epi8(char(iu)), viu0 = _mm_set1_epi8(char(iu0)),
+                    viu1 = _mm_set1_epi8(char(iu1));
+      const __m128i vwc = _mm_set1_epi16(short(wc)), vwg = _mm_set1_epi16(short(wg));
+      const __m128i eight = _mm_set1_epi16(8), vmax = _mm_set1_epi16(short(maxc));
+      auto ld = [](const std::uint8_t* p) {
+        return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+      };
+      // All of it is SSE2: unsigned byte min/max/saturating subtraction, signed word min.
+      auto bt = [](__m128i u, __m128i u0, __m128i u1, __m128i v, __m128i v0, __m128i v1) {
+        const __m128i c0 = _mm_max_epu8(_mm_subs_epu8(u, v1), _mm_subs_epu8(v0, u));
+        const __m128i c1 = _mm_max_epu8(_mm_subs_epu8(v, u1), _mm_subs_epu8(u0, v));
+        return _mm_min_epu8(c0, c1);
+      };
+      for (; k < se; k += 16) {
+        const __m128i g = bt(vgu, vgu0, vgu1, ld(gv + k), ld(gv0 + k), ld(gv1 + k));
+        const __m128i in = bt(viu, viu0, viu1, ld(iv + k), ld(iv0 + k), ld(iv1 + k));
+        const __m128i c = ld(o + k);
+        auto half = [&](__m128i cc, __m128i gg, __m128i ii) {
+          // (wc c + wg (g + i / 4) + 8) >> 4 < 2^15, clamped
+          const __m128i t = _mm_add_epi16(gg, _mm_srli_epi16(ii, 2));
+          const __m128i sum = _mm_add_epi16(_mm_mullo_epi16(cc, vwc),
+                                            _mm_add_epi16(_mm_mullo_epi16(t, vwg), eight));
+          return _mm_min_epi16(_mm_srli_epi16(sum, 4), vmax);
+        };
+        const __m128i lo = half(_mm_unpacklo_epi8(c, zero), _mm_unpacklo_epi8(g, zero),
+                                _mm_unpacklo_epi8(in, zero));
+        const __m128i hi = half(_mm_unpackhi_epi8(c, zero), _mm_unpackhi_epi8(g, zero),
+                                _mm_unpackhi_epi8(in, zero));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(o + k), _mm_packus_epi16(lo, hi));
       }
     }
 #endif

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// @brief The inner kernels of the Semi-Global Matcher, one implementation per instruction set
-/// (Isa::Scalar is the reference; Avx2 and Avx512 give identical results, tested).
+/// (Isa::Scalar is the reference; Sse2, Avx2 and Avx512 give identical results, tested).
 ///
 /// Data layout (see sgm.hpp): the disparities of one column form a "span" of n entries, n a
 /// multiple of kCostChunk (64), starting at an index k that is a multiple of 64. Path-cost
@@ -100,6 +100,162 @@ inline void aggregateColumnScalar(ColumnArgs<ND, CostT, PathT>& a) {
   a.s_min = smin;
   for (int i = 0; i < ND; ++i) a.cur_min[i] = mins[i];
 }
+
+// ------------------------------------------------------------------------------------------
+// SSE2 (the x86-64 baseline: 128-bit vectors, no SSSE3 / SSE4.1 instructions)
+// ------------------------------------------------------------------------------------------
+#if F6D_STEREO_HAVE_SSE2
+/// Unsigned 16-bit minimum: a - max(a - b, 0) (SSE4.1's pminuw is not available).
+inline __m128i minEpu16Sse2(__m128i a, __m128i b) {
+  return _mm_sub_epi16(a, _mm_subs_epu16(a, b));
+}
+/// Minimum of the 8 uint16 lanes (shuffle-and-min reduction).
+inline std::uint16_t hminEpu16Sse2(__m128i v) {
+  v = minEpu16Sse2(v, _mm_srli_si128(v, 8));
+  v = minEpu16Sse2(v, _mm_srli_si128(v, 4));
+  v = minEpu16Sse2(v, _mm_srli_si128(v, 2));
+  return std::uint16_t(_mm_cvtsi128_si32(v) & 0xFFFF);
+}
+/// Minimum of the 16 uint8 lanes.
+inline std::uint8_t hminEpu8Sse2(__m128i v) {
+  v = _mm_min_epu8(v, _mm_srli_si128(v, 8));
+  v = _mm_min_epu8(v, _mm_srli_si128(v, 4));
+  v = _mm_min_epu8(v, _mm_srli_si128(v, 2));
+  v = _mm_min_epu8(v, _mm_srli_si128(v, 1));
+  return std::uint8_t(_mm_cvtsi128_si32(v) & 0xFF);
+}
+/// Lanes [lo, hi) of 16 bytes set (0 <= lo <= hi <= 16).
+inline __m128i laneRangeMask8Sse2(int lo, int hi) {
+  const __m128i iota = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m128i ge = _mm_cmpgt_epi8(iota, _mm_set1_epi8(char(lo - 1)));
+  const __m128i lt = _mm_cmpgt_epi8(_mm_set1_epi8(char(hi)), iota);
+  return _mm_and_si128(ge, lt);
+}
+/// Lanes [lo, hi) of 8 words set (0 <= lo <= hi <= 8).
+inline __m128i laneRangeMask16Sse2(int lo, int hi) {
+  const __m128i iota = _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m128i ge = _mm_cmpgt_epi16(iota, _mm_set1_epi16(short(lo - 1)));
+  const __m128i lt = _mm_cmpgt_epi16(_mm_set1_epi16(short(hi)), iota);
+  return _mm_and_si128(ge, lt);
+}
+
+/// Per-type SSE2 operations (lanes: 16 uint8 or 8 uint16 per vector).
+template <class PathT>
+struct Sse2Ops;
+template <>
+struct Sse2Ops<std::uint8_t> {
+  static constexpr int kLanes = 16;
+  static __m128i min(__m128i a, __m128i b) { return _mm_min_epu8(a, b); }
+  static __m128i adds(__m128i a, __m128i b) { return _mm_adds_epu8(a, b); }
+  static __m128i add(__m128i a, __m128i b) { return _mm_add_epi8(a, b); }
+  static __m128i sub(__m128i a, __m128i b) { return _mm_sub_epi8(a, b); }
+  static __m128i set1(unsigned v) { return _mm_set1_epi8(char(v)); }
+  /// [pv[last], v[0 .. last-1]]
+  static __m128i shiftUp(__m128i pv, __m128i v) {
+    return _mm_or_si128(_mm_slli_si128(v, 1), _mm_srli_si128(pv, 15));
+  }
+  /// [v[1 .. last], nx[0]]
+  static __m128i shiftDown(__m128i v, __m128i nx) {
+    return _mm_or_si128(_mm_srli_si128(v, 1), _mm_slli_si128(nx, 15));
+  }
+  static __m128i validMask(int lo, int hi) { return laneRangeMask8Sse2(lo, hi); }
+  static unsigned hmin(__m128i v) { return hminEpu8Sse2(v); }
+};
+template <>
+struct Sse2Ops<std::uint16_t> {
+  static constexpr int kLanes = 8;
+  static __m128i min(__m128i a, __m128i b) { return minEpu16Sse2(a, b); }
+  static __m128i adds(__m128i a, __m128i b) { return _mm_adds_epu16(a, b); }
+  static __m128i add(__m128i a, __m128i b) { return _mm_add_epi16(a, b); }
+  static __m128i sub(__m128i a, __m128i b) { return _mm_sub_epi16(a, b); }
+  static __m128i set1(unsigned v) { return _mm_set1_epi16(short(v)); }
+  static __m128i shiftUp(__m128i pv, __m128i v) {
+    return _mm_or_si128(_mm_slli_si128(v, 2), _mm_srli_si128(pv, 14));
+  }
+  static __m128i shiftDown(__m128i v, __m128i nx) {
+    return _mm_or_si128(_mm_srli_si128(v, 2), _mm_slli_si128(nx, 14));
+  }
+  static __m128i validMask(int lo, int hi) { return laneRangeMask16Sse2(lo, hi); }
+  static unsigned hmin(__m128i v) { return hminEpu16Sse2(v); }
+};
+
+template <int ND, class CostT, class PathT, bool kStream>
+inline void aggregateColumnSse2(ColumnArgs<ND, CostT, PathT>& a) {
+  using Ops = Sse2Ops<PathT>;
+  constexpr int kL = Ops::kLanes;
+  constexpr bool kBytes = std::is_same_v<PathT, std::uint8_t>;
+  static_assert(!kBytes || std::is_same_v<CostT, std::uint8_t>,
+                "uint8 path costs need uint8 matching costs");
+  auto ld = [](const void* p) { return _mm_load_si128(static_cast<const __m128i*>(p)); };
+  const __m128i inf = _mm_set1_epi8(-1);
+  const __m128i zero = _mm_setzero_si128();
+  __m128i e[ND], pm[ND], mins[ND], pv[ND], v0[ND];
+  for (int i = 0; i < ND; ++i) {
+    e[i] = Ops::set1(addSat<PathT>(a.prev_min[i], a.p2[i]));
+    pm[i] = Ops::set1(a.prev_min[i]);
+    mins[i] = inf;
+    pv[i] = a.lo_edge ? inf : ld(a.prev[i] - kL);
+    v0[i] = ld(a.prev[i]);
+  }
+  const __m128i p1 = Ops::set1(a.p1);
+  __m128i smin = inf;
+  for (int d = 0; d < a.n; d += kL) {
+    __m128i c;
+    if constexpr (kBytes)
+      c = ld(a.cost + d);
+    else if constexpr (std::is_same_v<CostT, std::uint8_t>)
+      c = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(a.cost + d)), zero);
+    else
+      c = ld(a.cost + d);
+    const bool edge = d < a.vb || d + kL > a.ve;
+    __m128i oor = zero;
+    if (edge)
+      oor = _mm_xor_si128(Ops::validMask(std::clamp(a.vb - d, 0, kL), std::clamp(a.ve - d, 0, kL)),
+                          inf);
+    const bool last = d + kL == a.n && a.hi_edge;
+    __m128i s0, s1;  // sums of the lanes (uint16): s0 = lanes 0..7, s1 = lanes 8..15 (bytes)
+    const std::uint16_t* sin = a.s_in ? a.s_in + d : nullptr;
+    s0 = sin ? ld(sin) : zero;
+    if constexpr (kBytes)
+      s1 = sin ? ld(sin + 8) : zero;
+    else
+      s1 = s0;
+    for (int i = 0; i < ND; ++i) {
+      const __m128i nx = last ? inf : ld(a.prev[i] + d + kL);
+      const __m128i vl = Ops::shiftUp(pv[i], v0[i]);
+      const __m128i vr = Ops::shiftDown(v0[i], nx);
+      const __m128i side = Ops::adds(Ops::min(vl, vr), p1);
+      const __m128i m = Ops::min(Ops::min(v0[i], side), e[i]);
+      __m128i L = Ops::add(c, Ops::sub(m, pm[i]));
+      if (edge) L = _mm_or_si128(L, oor);
+      _mm_store_si128(reinterpret_cast<__m128i*>(a.cur[i] + d), L);
+      mins[i] = Ops::min(mins[i], L);
+      if constexpr (kBytes) {
+        s0 = _mm_add_epi16(s0, _mm_unpacklo_epi8(L, zero));
+        s1 = _mm_add_epi16(s1, _mm_unpackhi_epi8(L, zero));
+      } else {
+        s0 = _mm_adds_epu16(s0, L);
+      }
+      pv[i] = v0[i];
+      v0[i] = nx;
+    }
+    __m128i* so = reinterpret_cast<__m128i*>(a.s_out + d);
+    if constexpr (kStream) {
+      _mm_stream_si128(so, s0);
+      if constexpr (kBytes) _mm_stream_si128(so + 1, s1);
+    } else {
+      _mm_store_si128(so, s0);
+      smin = minEpu16Sse2(smin, s0);
+      if constexpr (kBytes) {
+        _mm_store_si128(so + 1, s1);
+        smin = minEpu16Sse2(smin, s1);
+      }
+    }
+  }
+  if constexpr (!kStream) a.s_min = hminEpu16Sse2(smin);
+  for (int i = 0; i < ND; ++i) a.cur_min[i] = PathT(Ops::hmin(mins[i]));
+}
+#endif
 
 // ------------------------------------------------------------------------------------------
 // AVX2
@@ -430,6 +586,11 @@ inline void aggregateColumn(ColumnArgs<ND, CostT, PathT>& a) {
     aggregateColumnAvx2<ND, CostT, PathT, kStream>(a);
   }
 #endif
+#if F6D_STEREO_HAVE_SSE2
+  else if constexpr (I == Isa::Sse2) {
+    aggregateColumnSse2<ND, CostT, PathT, kStream>(a);
+  }
+#endif
 }
 
 /// P2' of one direction for a run of pixels: out[x] = lut[|a[x] - b[x]|] for x in [0, n).
@@ -482,7 +643,7 @@ inline void prefetch(const void* p) {
 }
 
 inline void storeFence() {
-#if F6D_STEREO_HAVE_AVX2 || F6D_STEREO_HAVE_AVX512
+#if F6D_STEREO_HAVE_SSE2 || F6D_STEREO_HAVE_AVX2 || F6D_STEREO_HAVE_AVX512
   _mm_sfence();
 #endif
 }
@@ -568,6 +729,38 @@ inline WtaResult wtaColumnAvx2(const std::uint16_t* s, int n, int vb, int ve, st
 }
 #endif
 
+#if F6D_STEREO_HAVE_SSE2
+inline WtaResult wtaColumnSse2(const std::uint16_t* s, int n, int vb, int ve, std::uint16_t best) {
+  WtaResult r{-1, kInfCost, kInfCost};
+  if (ve <= vb) return r;
+  auto ld = [s](int d) { return _mm_load_si128(reinterpret_cast<const __m128i*>(s + d)); };
+  const __m128i vb16 = _mm_set1_epi16(short(best));
+  // First lane equal to the minimum: the signed minimum of the lane indices where a sum
+  // equals it (0x7FFF elsewhere; n <= 32767).
+  const __m128i step = _mm_set1_epi16(8), none = _mm_set1_epi16(0x7FFF);
+  __m128i lane = _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7), first = none;
+  for (int d = 0; d < n; d += 8) {
+    const __m128i eq = _mm_cmpeq_epi16(ld(d), vb16);
+    first = _mm_min_epi16(first, _mm_or_si128(_mm_and_si128(eq, lane), _mm_andnot_si128(eq, none)));
+    lane = _mm_add_epi16(lane, step);
+  }
+  first = _mm_min_epi16(first, _mm_srli_si128(first, 8));
+  first = _mm_min_epi16(first, _mm_srli_si128(first, 4));
+  first = _mm_min_epi16(first, _mm_srli_si128(first, 2));
+  const int f = _mm_cvtsi128_si32(first) & 0xFFFF;
+  const int idx = f == 0x7FFF ? 0 : f;
+  r.best = idx;
+  r.s_best = best;
+  __m128i m = _mm_set1_epi16(-1);
+  for (int d = 0; d < n; d += 8) {
+    const int lo = std::clamp(idx - 1 - d, 0, 8), hi = std::clamp(idx + 2 - d, 0, 8);
+    m = minEpu16Sse2(m, _mm_or_si128(ld(d), laneRangeMask16Sse2(lo, hi)));
+  }
+  r.s_second = hminEpu16Sse2(m);
+  return r;
+}
+#endif
+
 /// `s_min` is the minimum over the whole span (aggregateColumn's s_min); the SIMD versions
 /// use it instead of a first pass, the scalar reference ignores it.
 template <Isa I>
@@ -585,6 +778,11 @@ inline WtaResult wtaColumn(const std::uint16_t* s, int n, int vb, int ve, std::u
 #if F6D_STEREO_HAVE_AVX2
   else if constexpr (I == Isa::Avx2) {
     return wtaColumnAvx2(s, n, vb, ve, s_min);
+  }
+#endif
+#if F6D_STEREO_HAVE_SSE2
+  else if constexpr (I == Isa::Sse2) {
+    return wtaColumnSse2(s, n, vb, ve, s_min);
   }
 #endif
   return WtaResult{-1, kInfCost, kInfCost};
@@ -682,6 +880,37 @@ inline void wtaRightRowAvx2(const std::uint16_t* srow, const RowSpans& L, std::u
 }
 #endif
 
+#if F6D_STEREO_HAVE_SSE2
+inline void wtaRightRowSse2(const std::uint16_t* srow, const RowSpans& L, std::uint16_t* rc,
+                            std::int16_t* rd) {
+  const __m128i iota = _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m128i bias = _mm_set1_epi16(short(0x8000));  // unsigned compare via signed
+  int kmax = 0;
+  for (int x = 0; x < L.width; ++x) kmax = std::max(kmax, int(L.span_end[x]));
+  // Phases and chunk-major order as in the AVX-512 version. (The result is the minimum of
+  // (sum, disparity) pairs in lexicographic order: it does not depend on the order.)
+  for (int r = 0; r < 32; ++r)
+    for (int k = 0; k < kmax; k += 8)
+      for (int x = r; x < L.width; x += 32) {
+        if (k < L.span_begin[x] || k >= L.span_end[x]) continue;
+        const std::uint16_t* s = srow + L.offset[x] - L.span_begin[x];
+        const int d = L.d_base + k;
+        const int j = L.width - 1 - x + d;
+        const __m128i v = _mm_load_si128(reinterpret_cast<const __m128i*>(s + k));
+        const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(rc + j));
+        const __m128i dd = _mm_loadu_si128(reinterpret_cast<const __m128i*>(rd + j));
+        const __m128i dv = _mm_add_epi16(iota, _mm_set1_epi16(short(d)));
+        const __m128i lt = _mm_cmpgt_epi16(_mm_xor_si128(c, bias), _mm_xor_si128(v, bias));
+        const __m128i eq = _mm_cmpeq_epi16(v, c);
+        const __m128i dl = _mm_cmpgt_epi16(dd, dv);
+        const __m128i upd = _mm_or_si128(lt, _mm_and_si128(eq, dl));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(rc + j), minEpu16Sse2(v, c));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(rd + j),
+                         _mm_or_si128(_mm_and_si128(upd, dv), _mm_andnot_si128(upd, dd)));
+      }
+}
+#endif
+
 template <Isa I>
 inline void wtaRightRow(const std::uint16_t* srow, const RowSpans& L, std::uint16_t* rc,
                         std::int16_t* rd) {
@@ -696,6 +925,11 @@ inline void wtaRightRow(const std::uint16_t* srow, const RowSpans& L, std::uint1
 #if F6D_STEREO_HAVE_AVX2
   else if constexpr (I == Isa::Avx2) {
     wtaRightRowAvx2(srow, L, rc, rd);
+  }
+#endif
+#if F6D_STEREO_HAVE_SSE2
+  else if constexpr (I == Isa::Sse2) {
+    wtaRightRowSse2(srow, L, rc, rd);
   }
 #endif
 }
