@@ -135,13 +135,7 @@ DisparityImage opencvFilled(const cv::Mat& l, const cv::Mat& r, int mode, bool f
 /// small supports (L1 9, L2 5, tau1 20, tau2 6, 2 iterations; docs/stereo.md).
 using AccurateCost = CrossAggregatedCost<CensusGradientCost>;
 CrossAggregationParams accurateAggregation() {
-  CrossAggregationParams a;
-  a.l1 = 9;
-  a.l2 = 5;
-  a.tau1 = 20;
-  a.tau2 = 6;
-  a.iterations = 2;
-  return a;
+  return CrossAggregationParams::accuratePreset();
 }
 
 /// f6d's "accurate" preset (docs/stereo.md, f6d-stereo --preset accurate): these SGM

@@ -37,6 +37,7 @@
 #include "f6d/pipeline/triangulation.hpp"
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/census_gradient.hpp"
+#include "f6d/stereo/cost/cross_aggregation.hpp"
 #include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/stereo/disparity.hpp"
 #include "f6d/stereo/hierarchical_zssd.hpp"
@@ -82,12 +83,15 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
   --ascii                  ASCII PLY (default binary little endian)
 
  matching:
-  --preset NAME            accurate: census+gradient, 16 paths, p1 10, p2 120, p2-gradient 20,
-                           uniqueness 10, lr 0.5, speckle 100, median, fill (the parameter set of
-                           docs/stereo.md); fast: census 9x7, 8 paths, no median/fill.
+  --preset NAME            accurate: census+gradient+xagg, 16 paths, p1 10, p2 120,
+                           p2-gradient 20, uniqueness 10, lr 0.5, speckle 100, median, fill
+                           (the parameter set of docs/stereo.md); fast: census 9x7, 8 paths,
+                           no median/fill.
                            Later options override the preset.
   --cost NAME              census (default), census-cs (center-symmetric), census-mean,
-                           census+gradient, mi (hierarchical mutual information), census+mi
+                           census+gradient, census+gradient+xagg (cross-based aggregation,
+                           L1 9, L2 5, 2 iterations), mi (hierarchical mutual information),
+                           census+mi
   --window WxH             census window (default 9x7; at most 64 bits)
   --paths 4|8|16           aggregation paths (default 8)
   --dmin N, --dmax N       disparity range [dmin, dmax) (default 0, 64)
@@ -193,12 +197,13 @@ Options parse(int argc, char** argv) {
     } else if (a == "--cost") {
       o.cost = value();
       if (o.cost != "census" && o.cost != "census-cs" && o.cost != "census-mean" &&
-          o.cost != "census+gradient" && o.cost != "mi" && o.cost != "census+mi")
+          o.cost != "census+gradient" && o.cost != "census+gradient+xagg" && o.cost != "mi" &&
+          o.cost != "census+mi")
         usageError("--cost: unknown cost '" + o.cost + "'");
     } else if (a == "--preset") {
       const std::string pr = value();
       if (pr == "accurate") {
-        o.cost = "census+gradient";
+        o.cost = "census+gradient+xagg";
         o.paths = 16;
         o.sgm = SgmParams();
         o.sgm.p1 = 10;
@@ -425,6 +430,13 @@ void runRectified(const Options& o, const Image<std::uint8_t>& l, const Image<st
     CensusGradientParams gp;
     gp.census = censusParams(o);
     runPaths(o, l, r, CensusGradientCost(gp), out);
+  } else if (o.cost == "census+gradient+xagg") {
+    CensusGradientParams gp;
+    gp.census = censusParams(o);
+    runPaths(o, l, r,
+             CrossAggregatedCost<CensusGradientCost>(CrossAggregationParams::accuratePreset(),
+                                                     CensusGradientCost(gp)),
+             out);
   } else {
     Options o2 = o;
     if (!o.p1_set) o2.sgm.p1 = MutualInformationCost::kDefaultP1;
@@ -541,6 +553,11 @@ void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Image<std::ui
     CensusGradientParams gp;
     gp.census = censusParams(o);
     sgm(CensusGradientCost(gp));
+  } else if (o.cost == "census+gradient+xagg") {
+    CensusGradientParams gp;
+    gp.census = censusParams(o);
+    sgm(CrossAggregatedCost<CensusGradientCost>(CrossAggregationParams::accuratePreset(),
+                                                CensusGradientCost(gp)));
   } else {
     sgm(CensusCost(censusParams(o)));
   }

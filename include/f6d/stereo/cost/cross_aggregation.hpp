@@ -74,7 +74,8 @@
 namespace f6d::stereo {
 
 /// Parameters of CrossAggregatedCost; defaults: Mei et al. 2011 (Section 4, at Middlebury
-/// resolution). f6d's `accurate` preset uses smaller supports, L1 9, L2 5, 2 iterations (long
+/// resolution). f6d's `accurate` preset uses smaller supports (accuratePreset(): L1 9, L2 5,
+/// 2 iterations; long
 /// arms and many iterations assume fronto-parallel surfaces and fail on slanted ones such as
 /// the road of the rendered fisheye set; docs/stereo.md, "Choice of parameters").
 struct CrossAggregationParams {
@@ -83,6 +84,17 @@ struct CrossAggregationParams {
   int tau1 = 20;       ///< intensity limit of the arms (grey levels), 1..255
   int tau2 = 6;        ///< intensity limit beyond L2, 1..tau1
   int iterations = 4;  ///< aggregation iterations (H-V, V-H, H-V, ...), 0..16 (0: Base)
+
+  /// The supports of f6d's `accurate` preset: L1 9, L2 5, tau1 20, tau2 6, 2 iterations.
+  static CrossAggregationParams accuratePreset() {
+    CrossAggregationParams p;
+    p.l1 = 9;
+    p.l2 = 5;
+    p.tau1 = 20;
+    p.tau2 = 6;
+    p.iterations = 2;
+    return p;
+  }
 
   /// Throws InvalidArgument naming the offending parameter.
   void validate() const {
