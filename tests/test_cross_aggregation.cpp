@@ -14,6 +14,7 @@
 #include "f6d/stereo/cost/census_gradient.hpp"
 #include "f6d/stereo/cost/cross_aggregation.hpp"
 #include "f6d/stereo/cost/zssd.hpp"
+#include "f6d/stereo/postprocess.hpp"
 #include "f6d/stereo/sgm.hpp"
 #include "test_sgm_scenes.hpp"
 #include "test_support.hpp"
@@ -220,6 +221,26 @@ void checkAgainstReference(Make make, int W, int H, int d0, int d1, CrossAggrega
   }
 }
 
+/// A brighter box (disparity 14) in front of a background plane (6), both low-contrast
+/// textures (a third of the texture's contrast) with noise (sigma 4 grey levels).
+test::StereoScene noisyBoxScene(unsigned seed, unsigned noise_seed) {
+  test::StereoScene s = test::boxScene(160, 96, 6.0, 14.0, 50, 110, 25, 70, seed);
+  std::mt19937 rng(noise_seed);
+  std::normal_distribution<float> noise(0.f, 4.f);
+  for (int i = 0; i < 2; ++i) {
+    Image<std::uint8_t>& img = i == 0 ? s.left : s.right;
+    for (int y = 0; y < img.height(); ++y)
+      for (int x = 0; x < img.width(); ++x) {
+        // the box seen in this image: left x in [50, 110); right x + 14 in [50, 110)
+        const int xl = i == 0 ? x : x + 14;
+        const bool box = y >= 25 && y < 70 && xl >= 50 && xl < 110;
+        const float v = 128.f + (float(img(x, y)) - 128.f) / 3.f + (box ? 40.f : 0.f);
+        img(x, y) = test::toU8(v + noise(rng));
+      }
+  }
+  return s;
+}
+
 }  // namespace
 
 TEST_CASE("cross aggregation equals the brute-force support enumeration (uint8 census)") {
@@ -317,20 +338,7 @@ TEST_CASE("cross aggregation: SGM on aggregated costs is no worse against ground
   // pixels for plain census+gradient and for its aggregated version, with the same SGM
   // parameters, and with tiny penalties (P1 = P2 = 1: nearly local matching, where the
   // aggregation must help clearly).
-  test::StereoScene s = test::boxScene(160, 96, 6.0, 14.0, 50, 110, 25, 70, 3);
-  std::mt19937 rng(9);
-  std::normal_distribution<float> noise(0.f, 4.f);
-  for (int i = 0; i < 2; ++i) {
-    Image<std::uint8_t>& img = i == 0 ? s.left : s.right;
-    for (int y = 0; y < img.height(); ++y)
-      for (int x = 0; x < img.width(); ++x) {
-        // the box seen in this image: left x in [50, 110); right x + 14 in [50, 110)
-        const int xl = i == 0 ? x : x + 14;
-        const bool box = y >= 25 && y < 70 && xl >= 50 && xl < 110;
-        const float v = 128.f + (float(img(x, y)) - 128.f) / 3.f + (box ? 40.f : 0.f);
-        img(x, y) = test::toU8(v + noise(rng));
-      }
-  }
+  const test::StereoScene s = noisyBoxScene(3, 9);
   auto bad1 = [&](const DisparityImage& d) {
     long n = 0, bad = 0;
     for (int y = 0; y < d.height(); ++y)
@@ -367,4 +375,129 @@ TEST_CASE("cross aggregation: SGM on aggregated costs is no worse against ground
   CHECK(e_agg <= e_plain + 0.002);
   CHECK(e_agg < 0.05);
   CHECK(el_agg < 0.6 * el_plain);
+}
+
+namespace {
+
+/// Region voting written out: per round, for every invalid pixel, the votes of its support as a
+/// map disparity -> count.
+long referenceVoting(DisparityImage& d, const Image<std::uint8_t>& left,
+                     const CrossAggregationParams& a, const RegionVotingParams& p) {
+  const int W = d.width(), H = d.height();
+  long filled = 0;
+  for (int it = 0; it < p.iterations; ++it) {
+    const DisparityImage prev = d;
+    long round = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        if (prev.raw(x, y) != kInvalidDisparity) continue;
+        std::vector<std::pair<int, int>> counts;  // (disparity, votes), sorted by disparity
+        int votes = 0;
+        for (int yy = y - refArm(left, x, y, 0, -1, a); yy <= y + refArm(left, x, y, 0, 1, a); ++yy)
+          for (int xx = x - refArm(left, x, yy, -1, 0, a); xx <= x + refArm(left, x, yy, 1, 0, a);
+               ++xx) {
+            const int v = prev.raw(xx, yy);
+            if (v == kInvalidDisparity) continue;
+            const int di = int(std::floor((v + 8) / 16.0));
+            auto c = std::find_if(counts.begin(), counts.end(),
+                                  [di](const std::pair<int, int>& e) { return e.first == di; });
+            if (c == counts.end())
+              counts.emplace_back(di, 1);
+            else
+              ++c->second;
+            ++votes;
+          }
+        std::sort(counts.begin(), counts.end());
+        int best = 0, best_n = 0;
+        for (const auto& c : counts)
+          if (c.second > best_n) {
+            best_n = c.second;
+            best = c.first;
+          }
+        if (votes > p.min_votes && best_n * 100 > votes * p.min_share) {
+          d.raw(x, y) = std::int16_t(best * 16);
+          ++round;
+        }
+      }
+    filled += round;
+    if (round == 0) break;
+  }
+  return filled;
+}
+
+}  // namespace
+
+TEST_CASE("region voting equals the written-out reference") {
+  const Image<std::uint8_t> l = patchImage(46, 22, 41);
+  std::mt19937 rng(4);
+  std::uniform_int_distribution<int> val(-40, 20 * 16), coin(0, 2);
+  DisparityImage d(46, 22);
+  for (int y = 0; y < 22; ++y)
+    for (int x = 0; x < 46; ++x)
+      d.raw(x, y) = coin(rng) == 0 ? kInvalidDisparity : std::int16_t(val(rng) / 4 * 4);
+  CrossAggregationParams a;
+  a.l1 = 7;
+  a.l2 = 4;
+  RegionVotingWorkspace ws;
+  for (int votes : {0, 3, 8})
+    for (int share : {0, 20, 40}) {
+      RegionVotingParams p;
+      p.min_votes = votes;
+      p.min_share = share;
+      DisparityImage a1 = d, a2 = d;
+      const long n1 = regionVoting(a1, l.view(), a, p, ws);
+      const long n2 = referenceVoting(a2, l, a, p);
+      CHECK(n1 == n2);
+      long differ = 0;
+      for (int y = 0; y < 22; ++y)
+        for (int x = 0; x < 46; ++x) differ += a1.raw(x, y) != a2.raw(x, y);
+      CHECK(differ == 0);
+      if (votes == 0 && share == 0) CHECK(n1 > 0);
+    }
+  RegionVotingParams bad;
+  bad.min_share = 100;
+  DisparityImage c = d;
+  CHECK_THROWS_AS(regionVoting(c, l.view(), a, bad, ws), InvalidArgument);
+  bad = RegionVotingParams();
+  bad.iterations = -1;
+  CHECK_THROWS_AS(regionVoting(c, l.view(), a, bad, ws), InvalidArgument);
+  bad = RegionVotingParams();
+  bad.min_votes = -1;
+  CHECK_THROWS_AS(regionVoting(c, l.view(), a, bad, ws), InvalidArgument);
+  DisparityImage small(10, 10);
+  CHECK_THROWS_AS(regionVoting(small, l.view(), a, RegionVotingParams(), ws), InvalidArgument);
+}
+
+TEST_CASE("region voting fills unmatched pixels mostly correctly (rendered box pair)") {
+  const test::StereoScene s = noisyBoxScene(5, 19);
+  SgmParams sp;  // no hole filling: unmatched pixels stay invalid
+  SemiGlobalMatcher<CrossAggregatedCost<CensusGradientCost>, 8> sgm(
+      sp, CrossAggregatedCost<CensusGradientCost>(CrossAggregationParams::accuratePreset()));
+  DisparityImage d;
+  sgm.compute(s.left, s.right, 0, 24, d);
+  DisparityImage v = d;
+  RegionVotingWorkspace ws;
+  const long filled =
+      regionVoting(v, s.left, CrossAggregationParams::accuratePreset(), RegionVotingParams(), ws);
+  long good = 0, filled_nonocc = 0, n = 0, bad_before = 0, bad_after = 0;
+  for (int y = 0; y < d.height(); ++y)
+    for (int x = 24; x < d.width(); ++x) {
+      if (s.occluded(x, y)) continue;
+      ++n;
+      auto wrong = [&](std::int16_t r) {
+        return r == kInvalidDisparity || std::abs(r / 16.0 - double(s.gt(x, y))) > 1.0;
+      };
+      bad_before += wrong(d.raw(x, y));
+      bad_after += wrong(v.raw(x, y));
+      if (d.raw(x, y) == kInvalidDisparity && v.raw(x, y) != kInvalidDisparity) {
+        ++filled_nonocc;
+        good += !wrong(v.raw(x, y));
+      }
+    }
+  INFO("filled " << filled << ", non-occluded " << filled_nonocc << ", correct " << good
+                 << ", bad-1 " << double(bad_before) / double(n) << " -> "
+                 << double(bad_after) / double(n));
+  CHECK(filled > 0);
+  CHECK(2 * good > filled_nonocc);  // most of them correct (17 of 28 when written)
+  CHECK(bad_after < bad_before);
 }

@@ -2,7 +2,8 @@
 /// @file
 /// @brief Post-processing of disparity maps: left-right consistency check, speckle removal,
 /// a 3x3 median that respects invalid pixels, and hole filling as in Hirschmueller 2008
-/// (Section 3.4 and 4.3: occlusions filled from the background, mismatches interpolated).
+/// (Section 3.4 and 4.3: occlusions filled from the background, mismatches interpolated), and
+/// the iterative region voting of Mei et al. 2011 (Section 2.4) over cross supports.
 ///
 /// All functions work on DisparityImage (1/16 pixel, kInvalidDisparity = no disparity) and
 /// take a PostprocessWorkspace whose buffers are reused, so that a per-frame loop allocates
@@ -20,6 +21,7 @@
 #include "f6d/core/error.hpp"
 #include "f6d/core/memory.hpp"
 #include "f6d/image/image.hpp"
+#include "f6d/stereo/cost/cross_aggregation.hpp"
 #include "f6d/stereo/detail/thread_team.hpp"
 #include "f6d/stereo/disparity.hpp"
 
@@ -391,6 +393,125 @@ inline void fillHoles(DisparityImage& disp, const DisparityImage* right, const H
     }
     for (int i = 0; i < 3; ++i) std::swap(prev[i], cur[i]);
   }
+}
+
+/// Parameters of regionVoting (Mei et al. 2011, Section 2.4, "iterative region voting").
+struct RegionVotingParams {
+  int min_votes = 20;  ///< tau_S: a pixel is filled only when more valid pixels vote, >= 0
+  int min_share = 40;  ///< tau_H (percent): the mode must hold more of the votes, 0..99
+  int iterations = 5;  ///< rounds (pixels filled in one round vote in the next), 0..16
+
+  /// Throws InvalidArgument naming the offending parameter.
+  void validate() const {
+    require(min_votes >= 0, "RegionVotingParams: min_votes must be >= 0, got ", min_votes);
+    require(min_share >= 0 && min_share <= 99,
+            "RegionVotingParams: min_share must be in [0, 99], got ", min_share);
+    require(iterations >= 0 && iterations <= 16,
+            "RegionVotingParams: iterations must be in [0, 16], got ", iterations);
+  }
+};
+
+/// Reusable buffers of regionVoting.
+struct RegionVotingWorkspace {
+  AlignedBuffer<std::uint8_t> arms;  ///< hl, hr, up, dn planes (w h each)
+  DisparityImage prev;               ///< the previous round
+  AlignedBuffer<std::int32_t> hist;  ///< votes per integer disparity
+
+  std::size_t bytes() const noexcept {
+    return arms.bytes() + hist.bytes() +
+           std::size_t(prev.view().stride()) * std::size_t(prev.height()) * 2;
+  }
+};
+
+/// @brief Iterative region voting (Mei et al. 2011, Section 2.4): every invalid pixel p
+/// collects the integer disparities (round(d)) of the valid pixels of its cross support (the
+/// horizontal arms along p's vertical arm, arms as in cross_aggregation.hpp from `left` with
+/// `support`); when more than min_votes pixels vote and the most frequent disparity d* (the
+/// smaller one on ties) holds more than min_share percent of the votes, p gets d* (integer).
+/// Each round reads the result of the previous one only (Jacobi), so the result does not depend
+/// on the order of the pixels.
+/// @return the number of pixels filled
+/// Throws InvalidArgument for bad parameters or sizes (disp and left must have the same size).
+inline long regionVoting(DisparityImage& disp, ImageView<const std::uint8_t> left,
+                         const CrossAggregationParams& support, const RegionVotingParams& p,
+                         RegionVotingWorkspace& ws) {
+  support.validate();
+  p.validate();
+  requireNonEmpty(left, "regionVoting");
+  require(disp.width() == left.width() && disp.height() == left.height(),
+          "regionVoting: the disparity is ", disp.width(), "x", disp.height(), ", the image ",
+          left.width(), "x", left.height());
+  const int w = disp.width(), h = disp.height();
+  const std::size_t wh = std::size_t(w) * std::size_t(h);
+  // Integer disparities (round half up) and their range.
+  auto toInt = [](int v) {
+    const int t = v + kDisparityScale / 2;
+    return t >= 0 ? t / kDisparityScale : -((-t + kDisparityScale - 1) / kDisparityScale);
+  };
+  int lo = 0, hi = -1;
+  long invalid = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const std::int16_t v = disp.raw(x, y);
+      if (v == kInvalidDisparity) {
+        ++invalid;
+        continue;
+      }
+      const int d = toInt(v);
+      if (hi < lo) {
+        lo = hi = d;
+      } else {
+        lo = std::min(lo, d);
+        hi = std::max(hi, d);
+      }
+    }
+  if (invalid == 0 || hi < lo || p.iterations == 0) return 0;
+  ws.arms.reserve(4 * wh);
+  detail::crossArms(left, support, ws.arms.data());
+  const std::uint8_t *hl = ws.arms.data(), *hr = hl + wh, *up = hr + wh, *dn = up + wh;
+  ws.hist.reserve(std::size_t(hi - lo + 1));
+  std::int32_t* hist = ws.hist.data();
+  std::fill(hist, hist + (hi - lo + 1), 0);
+  long filled = 0;
+  for (int it = 0; it < p.iterations; ++it) {
+    ws.prev.resize(w, h);
+    for (int y = 0; y < h; ++y) std::copy(disp.row(y), disp.row(y) + w, ws.prev.row(y));
+    long round = 0;
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        if (ws.prev.raw(x, y) != kInvalidDisparity) continue;
+        const std::size_t i = std::size_t(y) * std::size_t(w) + std::size_t(x);
+        int votes = 0, best = -1, best_n = 0;
+        for (int yy = y - up[i]; yy <= y + dn[i]; ++yy) {
+          const std::size_t q = std::size_t(yy) * std::size_t(w) + std::size_t(x);
+          const std::int16_t* r = ws.prev.row(yy);
+          for (int xx = x - hl[q]; xx <= x + hr[q]; ++xx) {
+            if (r[xx] == kInvalidDisparity) continue;
+            const int k = toInt(r[xx]) - lo;
+            const int n = ++hist[k];
+            ++votes;
+            if (n > best_n || (n == best_n && k < best)) {
+              best_n = n;
+              best = k;
+            }
+          }
+        }
+        if (votes > 0)  // clear the histogram
+          for (int yy = y - up[i]; yy <= y + dn[i]; ++yy) {
+            const std::size_t q = std::size_t(yy) * std::size_t(w) + std::size_t(x);
+            const std::int16_t* r = ws.prev.row(yy);
+            for (int xx = x - hl[q]; xx <= x + hr[q]; ++xx)
+              if (r[xx] != kInvalidDisparity) hist[toInt(r[xx]) - lo] = 0;
+          }
+        if (votes > p.min_votes && long(best_n) * 100 > long(votes) * p.min_share) {
+          disp.raw(x, y) = std::int16_t((best + lo) * kDisparityScale);
+          ++round;
+        }
+      }
+    filled += round;
+    if (round == 0) break;
+  }
+  return filled;
 }
 
 }  // namespace f6d::stereo
