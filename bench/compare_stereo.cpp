@@ -181,6 +181,23 @@ StereoScores runF6d(const SceneData& s, const Image<std::uint8_t>& right, const 
   return evaluateDisparity(d, s.gt_left.view(), s.gt_right.view());
 }
 
+/// The accurate preset with Mei 2011's iterative region voting (tau_S 20, tau_H 40 %, 5 rounds,
+/// the aggregation's supports) before the hole filling: the SGM without hole filling, then
+/// voting, hole filling and the final median as in the SGM.
+StereoScores runAccurateVoting(const SceneData& s) {
+  SgmParams p = accurateParams();
+  p.fill_holes = false;
+  SemiGlobalMatcher<AccurateCost, 16> sgm(p, AccurateCost(accurateAggregation()));
+  DisparityImage d;
+  sgm.compute(s.left, s.right, 0, kNumDisp, d);
+  RegionVotingWorkspace vw;
+  regionVoting(d, s.left, accurateAggregation(), RegionVotingParams(), vw);
+  PostprocessWorkspace ws;
+  fillHoles(d, &sgm.rightDisparity(), HoleFillParams(), ws);
+  medianFilter3x3(d, ws);
+  return evaluateDisparity(d, s.gt_left.view(), s.gt_right.view());
+}
+
 struct Row {
   std::string method;
   std::vector<double> nonocc, all;
@@ -324,6 +341,7 @@ int main(int argc, char** argv) {
       // with Mei 2011's larger supports (L1 34, L2 17, 4 iterations), same SGM parameters.
       Row plain{"f6d SGM census+grad, 16p", {}, {}};
       Row xmei{"f6d c+g+xagg Mei L34 4it, 16p", {}, {}};
+      Row vote{"f6d accurate + region voting", {}, {}};
       Row census{"f6d SGM census 9x7, 8p, filled", {}, {}};
       Row mi{"f6d SGM HMI, 8p, filled", {}, {}};
       double t_ours = 0, t_plain = 0, t_mei = 0;
@@ -348,6 +366,9 @@ int main(int argc, char** argv) {
         t_mei += msSince(t0) / 6;
         xmei.nonocc.push_back(sc.nonocc.bad1);
         xmei.all.push_back(sc.all.bad1);
+        sc = runAccurateVoting(s);
+        vote.nonocc.push_back(sc.nonocc.bad1);
+        vote.all.push_back(sc.all.bad1);
         SgmParams cp = accurateParams();
         sc = runF6d<CensusCost, 8>(s, s.right, cp, CensusCost());
         census.nonocc.push_back(sc.nonocc.bad1);
@@ -362,6 +383,7 @@ int main(int argc, char** argv) {
       rows.push_back(ours);
       rows.push_back(plain);
       rows.push_back(xmei);
+      rows.push_back(vote);
       rows.push_back(census);
       rows.push_back(mi);
       Row best_cv;
