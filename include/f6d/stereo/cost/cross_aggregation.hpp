@@ -175,8 +175,8 @@ class CrossAggregatedCost {
     }
     return *this;
   }
-  CrossAggregatedCost(CrossAggregatedCost&&) noexcept = default;
-  CrossAggregatedCost& operator=(CrossAggregatedCost&&) noexcept = default;
+  CrossAggregatedCost(CrossAggregatedCost&&) = default;
+  CrossAggregatedCost& operator=(CrossAggregatedCost&&) = default;
 
   const CrossAggregationParams& params() const noexcept { return params_; }
   Base& base() noexcept { return base_; }
