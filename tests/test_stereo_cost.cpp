@@ -433,6 +433,48 @@ TEST_CASE("SGM right-image winner: every ISA against the scalar reference on ran
   }
 }
 
+TEST_CASE("SGM P2' look-up: every ISA against the scalar reference", "[stereo][simd][kernels]") {
+  using namespace f6d::stereo::detail;
+  std::mt19937 rng(19);
+  auto run = [&](auto path_tag) {
+    using PathT = decltype(path_tag);
+    std::vector<PathT> lut(256);
+    for (auto& v : lut) v = PathT(rng());
+    for (int trial = 0; trial < 50; ++trial) {
+      const int n = int(rng() % 150);
+      std::vector<std::uint8_t> a(std::size_t(n) + 1), b(std::size_t(n) + 1);
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        a[i] = std::uint8_t(rng());
+        b[i] =
+            trial % 3 == 0 ? std::uint8_t(a[i] ^ (rng() & 1 ? 0xFF : 0x01)) : std::uint8_t(rng());
+      }
+      std::vector<PathT> o0(std::size_t(n) + 1, PathT(7)), o1;
+      p2Run<Isa::Scalar, PathT>(a.data() + 1, b.data(), lut.data(), o0.data(), n);
+      auto compare = [&](auto isa_tag) {
+        o1.assign(std::size_t(n) + 1, PathT(7));
+        p2Run<decltype(isa_tag)::value, PathT>(a.data() + 1, b.data(), lut.data(), o1.data(), n);
+        INFO(isaName(decltype(isa_tag)::value) << " n " << n);
+        REQUIRE(o0 == o1);
+      };
+      (void)compare;
+#if F6D_STEREO_HAVE_SSE2
+      compare(std::integral_constant<Isa, Isa::Sse2>());
+#endif
+#if F6D_STEREO_HAVE_AVX2
+      compare(std::integral_constant<Isa, Isa::Avx2>());
+#endif
+#if F6D_STEREO_HAVE_AVX512
+      compare(std::integral_constant<Isa, Isa::Avx512>());
+#endif
+      for (int x = 0; x < n; ++x)
+        REQUIRE(o0[std::size_t(x)] ==
+                lut[std::size_t(std::abs(int(a[std::size_t(x) + 1]) - int(b[std::size_t(x)])))]);
+    }
+  };
+  run(std::uint8_t(0));
+  run(std::uint16_t(0));
+}
+
 TEST_CASE("Mutual information learns a monotonic intensity mapping", "[stereo][cost][mi]") {
   // Right = gamma/gain/offset-changed copy of the left at disparity 0: the cost table must be
   // smallest near k = f(i) in every row that occurs.

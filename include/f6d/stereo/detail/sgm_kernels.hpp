@@ -612,6 +612,20 @@ inline void p2Run(const std::uint8_t* a, const std::uint8_t* b, const PathT* lut
     }
   }
 #endif
+#if F6D_STEREO_HAVE_SSE2
+  if constexpr (I == Isa::Sse2) {
+    // SSE2 has no byte shuffle: |a - b| of 16 pixels at once, then 16 table reads. (Half the
+    // instructions of the scalar loop, which widens, subtracts and takes |.| per pixel.)
+    alignas(16) std::uint8_t idx[16];
+    for (; x + 16 <= n; x += 16) {
+      const __m128i va = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a + x));
+      const __m128i vb = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b + x));
+      _mm_store_si128(reinterpret_cast<__m128i*>(idx),
+                      _mm_or_si128(_mm_subs_epu8(va, vb), _mm_subs_epu8(vb, va)));
+      for (int j = 0; j < 16; ++j) out[x + j] = lut[idx[j]];
+    }
+  }
+#endif
   for (; x < n; ++x) {
     const int d = int(a[x]) - int(b[x]);
     out[x] = lut[d < 0 ? -d : d];
