@@ -187,10 +187,16 @@ inline void aggregateColumnSse2(ColumnArgs<ND, CostT, PathT>& a) {
   static_assert(!kBytes || std::is_same_v<CostT, std::uint8_t>,
                 "uint8 path costs need uint8 matching costs");
   auto ld = [](const void* p) { return _mm_load_si128(static_cast<const __m128i*>(p)); };
+  auto ldu = [](const void* p) { return _mm_loadu_si128(static_cast<const __m128i*>(p)); };
   const __m128i inf = _mm_set1_epi8(-1);
   const __m128i zero = _mm_setzero_si128();
   __m128i e[ND], pm[ND], mins[ND], pv[ND], v0[ND];
+  // A direction whose previous slot is not its output slot reads the neighbours d - 1, d + 1
+  // with unaligned loads (two loads instead of six shifts); an in-place one (the output
+  // overwrites chunk c before chunk c + 1 is read) shifts registers like the AVX2 version.
+  bool own[ND];
   for (int i = 0; i < ND; ++i) {
+    own[i] = a.prev[i] != a.cur[i];
     e[i] = Ops::set1(addSat<PathT>(a.prev_min[i], a.p2[i]));
     pm[i] = Ops::set1(a.prev_min[i]);
     mins[i] = inf;
@@ -221,11 +227,23 @@ inline void aggregateColumnSse2(ColumnArgs<ND, CostT, PathT>& a) {
     else
       s1 = s0;
     for (int i = 0; i < ND; ++i) {
-      const __m128i nx = last ? inf : ld(a.prev[i] + d + kL);
-      const __m128i vl = Ops::shiftUp(pv[i], v0[i]);
-      const __m128i vr = Ops::shiftDown(v0[i], nx);
+      __m128i v, vl, vr;
+      if (own[i]) {
+        // Inside the slot except below k = 0 and at k = dp (the edges: infinite neighbours).
+        const PathT* q = a.prev[i] + d;
+        v = ld(q);
+        vl = d == 0 && a.lo_edge ? Ops::shiftUp(inf, v) : ldu(q - 1);
+        vr = last ? Ops::shiftDown(v, inf) : ldu(q + 1);
+      } else {
+        const __m128i nx = last ? inf : ld(a.prev[i] + d + kL);
+        v = v0[i];
+        vl = Ops::shiftUp(pv[i], v);
+        vr = Ops::shiftDown(v, nx);
+        pv[i] = v;
+        v0[i] = nx;
+      }
       const __m128i side = Ops::adds(Ops::min(vl, vr), p1);
-      const __m128i m = Ops::min(Ops::min(v0[i], side), e[i]);
+      const __m128i m = Ops::min(Ops::min(v, side), e[i]);
       __m128i L = Ops::add(c, Ops::sub(m, pm[i]));
       if (edge) L = _mm_or_si128(L, oor);
       _mm_store_si128(reinterpret_cast<__m128i*>(a.cur[i] + d), L);
@@ -236,8 +254,6 @@ inline void aggregateColumnSse2(ColumnArgs<ND, CostT, PathT>& a) {
       } else {
         s0 = _mm_adds_epu16(s0, L);
       }
-      pv[i] = v0[i];
-      v0[i] = nx;
     }
     __m128i* so = reinterpret_cast<__m128i*>(a.s_out + d);
     if constexpr (kStream) {
