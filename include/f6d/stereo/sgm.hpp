@@ -222,7 +222,7 @@ class SemiGlobalMatcher {
            p.rd.bytes() + p.dint.bytes() + p.sbest.bytes();
     b += dummy_.bytes();
     b += std::size_t(right_disp_.view().stride() * right_disp_.height()) * 2;
-    if constexpr (HasWorkspaceBytes<Cost>::value) b += cost_.workspaceBytes();
+    if constexpr (detail::HasWorkspaceBytes<Cost>::value) b += cost_.workspaceBytes();
     return b;
   }
 
@@ -242,26 +242,6 @@ class SemiGlobalMatcher {
   }
 
  private:
-  template <class C, class = void>
-  struct HasTeamPrepare : std::false_type {};
-  template <class C>
-  struct HasTeamPrepare<C, std::void_t<decltype(std::declval<C&>().prepare(
-                               std::declval<ImageView<const std::uint8_t>>(),
-                               std::declval<ImageView<const std::uint8_t>>(),
-                               std::declval<detail::ThreadTeam&>(), 2))>> : std::true_type {};
-
-  template <class C, class = void>
-  struct HasSetDisparityRange : std::false_type {};
-  template <class C>
-  struct HasSetDisparityRange<C, std::void_t<decltype(std::declval<C&>().setDisparityRange(
-                                     std::declval<const DisparityRange&>()))>> : std::true_type {};
-
-  template <class C, class = void>
-  struct HasWorkspaceBytes : std::false_type {};
-  template <class C>
-  struct HasWorkspaceBytes<C, std::void_t<decltype(std::declval<const C&>().workspaceBytes())>>
-      : std::true_type {};
-
   /// Column layout of the volume and of the path slots.
   struct Layout {
     int width = 0;
@@ -398,8 +378,8 @@ class SemiGlobalMatcher {
                     const DisparityRange& range, DisparityImage& disparity, bool final) {
     const auto t0 = std::chrono::steady_clock::now();
     const int threads = std::min(2, numThreads());
-    if constexpr (HasSetDisparityRange<Cost>::value) cost_.setDisparityRange(range);
-    if constexpr (HasTeamPrepare<Cost>::value)
+    if constexpr (detail::HasSetDisparityRange<Cost>::value) cost_.setDisparityRange(range);
+    if constexpr (detail::HasTeamPrepare<Cost>::value)
       cost_.prepare(left, right, *team_, threads);
     else
       cost_.prepare(left, right);

@@ -33,6 +33,9 @@
 /// calls with the search range before every prepare() (for a cost that precomputes a volume,
 /// e.g. CrossAggregatedCost in cross_aggregation.hpp).
 ///
+/// Optional (detected): `std::size_t workspaceBytes() const;`, the policy's working memory,
+/// added to the matcher's own report.
+///
 /// Optional (detected): `static constexpr bool kHierarchical = true;` with
 ///     int levels() const;               // image halvings (0: full resolution only)
 ///     int coarseIterations() const;     // match / re-estimate rounds at the coarsest level
@@ -58,6 +61,7 @@
 #include <utility>
 
 #include "f6d/image/image.hpp"
+#include "f6d/stereo/detail/thread_team.hpp"
 #include "f6d/stereo/disparity.hpp"
 
 namespace f6d::stereo {
@@ -112,6 +116,28 @@ template <class C>
 struct HasCostRow<
     C, std::void_t<decltype(std::declval<const C&>().costRow(
            0, std::declval<const CostRowLayout&>(), std::declval<typename C::cost_type*>()))>>
+    : std::true_type {};
+
+// Optional members of the concept (see the file comment).
+template <class C, class = void>
+struct HasTeamPrepare : std::false_type {};
+template <class C>
+struct HasTeamPrepare<
+    C, std::void_t<decltype(std::declval<C&>().prepare(
+           std::declval<ImageView<const std::uint8_t>>(),
+           std::declval<ImageView<const std::uint8_t>>(), std::declval<ThreadTeam&>(), 2))>>
+    : std::true_type {};
+
+template <class C, class = void>
+struct HasSetDisparityRange : std::false_type {};
+template <class C>
+struct HasSetDisparityRange<C, std::void_t<decltype(std::declval<C&>().setDisparityRange(
+                                   std::declval<const DisparityRange&>()))>> : std::true_type {};
+
+template <class C, class = void>
+struct HasWorkspaceBytes : std::false_type {};
+template <class C>
+struct HasWorkspaceBytes<C, std::void_t<decltype(std::declval<const C&>().workspaceBytes())>>
     : std::true_type {};
 
 template <class C, class = void>

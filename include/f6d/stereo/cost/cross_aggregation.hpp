@@ -234,24 +234,11 @@ class CrossAggregatedCost {
   std::size_t workspaceBytes() const {
     std::size_t b = vol_.bytes() + arms_.bytes() + counts_.bytes() + recip_.bytes();
     for (int t = 0; t < 2; ++t) b += ring_[t].bytes() + pref_[t].bytes() + rowbuf_[t].bytes();
-    if constexpr (HasWorkspaceBytes<Base>::value) b += base_.workspaceBytes();
+    if constexpr (detail::HasWorkspaceBytes<Base>::value) b += base_.workspaceBytes();
     return b;
   }
 
  private:
-  template <class C, class = void>
-  struct HasTeamPrepare : std::false_type {};
-  template <class C>
-  struct HasTeamPrepare<C, std::void_t<decltype(std::declval<C&>().prepare(
-                               std::declval<ImageView<const std::uint8_t>>(),
-                               std::declval<ImageView<const std::uint8_t>>(),
-                               std::declval<detail::ThreadTeam&>(), 2))>> : std::true_type {};
-  template <class C, class = void>
-  struct HasWorkspaceBytes : std::false_type {};
-  template <class C>
-  struct HasWorkspaceBytes<C, std::void_t<decltype(std::declval<const C&>().workspaceBytes())>>
-      : std::true_type {};
-
   static constexpr int kRecipShift = 44;
 
   static const CrossAggregationParams& checked(const CrossAggregationParams& p) {
@@ -265,7 +252,7 @@ class CrossAggregatedCost {
     require(d1_ > d0_,
             "CrossAggregatedCost::prepare: no disparity range (call setDisparityRange; "
             "SemiGlobalMatcher does)");
-    if constexpr (HasTeamPrepare<Base>::value) {
+    if constexpr (detail::HasTeamPrepare<Base>::value) {
       if (team)
         base_.prepare(left, right, *team, threads);
       else

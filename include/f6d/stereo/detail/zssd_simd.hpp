@@ -73,9 +73,13 @@ constexpr const char* zssdIsaName(ZssdIsa isa) {
   return "?";
 }
 
-/// The ZSSD instruction set for a stereo Isa (Scalar stays the plain scalar code).
+/// The ZSSD instruction set for a stereo Isa (Scalar stays the plain scalar code; Sse2 falls
+/// back to it when the ZSSD SSE2 kernels are not compiled in).
 constexpr ZssdIsa toZssdIsa(Isa isa) {
-  return isa == Isa::Avx512 ? ZssdIsa::Avx512 : isa == Isa::Avx2 ? ZssdIsa::Avx2 : ZssdIsa::Scalar;
+  if (isa == Isa::Avx512) return ZssdIsa::Avx512;
+  if (isa == Isa::Avx2) return ZssdIsa::Avx2;
+  if (isa == Isa::Sse2 && F6D_ZSSD_HAVE_SSE2) return ZssdIsa::Sse2;
+  return ZssdIsa::Scalar;
 }
 
 /// The widest ZSSD instruction set compiled in (Scalar with F6D_STEREO_FORCE_SCALAR).
