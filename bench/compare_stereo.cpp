@@ -49,6 +49,7 @@
 #include "f6d/stereo/cost/cross_aggregation.hpp"
 #include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/stereo/eval.hpp"
+#include "f6d/stereo/hierarchical_zssd.hpp"
 #include "f6d/stereo/postprocess.hpp"
 #include "f6d/stereo/sgm.hpp"
 
@@ -456,6 +457,26 @@ int main(int argc, char** argv) {
       f6dRun(
           "f6d accurate (c+g+xagg), 16 paths", [] { return AccurateCost(accurateAggregation()); },
           accurateParams(), std::integral_constant<int, 16>());
+      {
+        // The paper's local method: hierarchical ZSSD (defaults, window 7, 3 levels), holes
+        // filled as for the others (no right map: every hole is filled as a mismatch).
+        Rad r{"f6d hierarchical ZSSD, filled"};
+        HierarchicalZssdParams zp;
+        zp.num_disparities = kNumDisp;
+        HierarchicalZssd zssd(zp);
+        PostprocessWorkspace pw;
+        auto score = [&](const SceneData& sc, const Image<std::uint8_t>& right) {
+          DisparityImage d;
+          zssd.compute(sc.left, right, d);
+          fillHoles(d, nullptr, HoleFillParams(), pw);
+          return evaluateDisparity(d, sc.gt_left.view(), sc.gt_right.view()).nonocc.bad1;
+        };
+        for (const auto& sc : scenes) {
+          r.before += score(sc, sc.right) / 6;
+          r.after += score(sc, radiometricChange(sc.right)) / 6;
+        }
+        rad.push_back(r);
+      }
       for (int mode : {cv::StereoSGBM::MODE_SGBM, cv::StereoSGBM::MODE_HH4}) {
         Rad r{std::string("OpenCV ") + modeName(mode) + " bs1"};
         for (const auto& s : scenes) {
