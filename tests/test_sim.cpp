@@ -114,6 +114,7 @@ TEST_CASE("sim texture: box-filtered pulses, exact chessboard, road layout") {
   g.roads.push_back(RoadStrip{1, 50.0f, 7.0f});
   g.markings.push_back(Marking{0, 0.0f, 0.12f, -1e6f, 1e6f, 3.0f, 6.0f, 0.0f, true});
   g.asphalt.contrast = g.paint.contrast = 0.0f;
+  g.asphalt.wear = SurfaceWear{};
   CHECK(g.evaluate(0.0f, 1.5f, 0.0f) == Approx(g.paint.albedo));
   CHECK(g.evaluate(0.0f, 4.5f, 0.0f) == Approx(g.asphalt.albedo));
   CHECK(g.evaluate(0.0f, 9.0f + 1.5f, 0.0f) == Approx(g.paint.albedo));
@@ -126,8 +127,115 @@ TEST_CASE("sim texture: box-filtered pulses, exact chessboard, road layout") {
   // Sidewalk within sidewalk_width of the road, off-road beyond.
   g.sidewalk.contrast = g.offroad.contrast = 0.0f;
   g.sidewalk.variation = 0.0f;
+  g.sidewalk.wear = g.offroad.wear = SurfaceWear{};
   CHECK(g.evaluate(4.65f, 20.15f, 0.0f) == Approx(g.sidewalk.albedo));
   CHECK(g.evaluate(20.0f, 20.0f, 0.0f) == Approx(g.offroad.albedo));
+}
+
+TEST_CASE("sim texture: surface wear keeps the mean, is band-limited and realistic in amplitude") {
+  const Texture asphalt = Texture::asphalt(0.30f, 11);
+  const SurfaceWear& wear = asphalt.wear;
+  CHECK(wear.enabled());
+  CHECK_FALSE(SurfaceWear{}.enabled());
+  CHECK(SurfaceWear{}.factor(1.3f, 2.7f, 0.0f, 5) == 1.0f);
+  asphalt.validate();
+  Texture::pavers(0.52f, 0.34f, 0.3f, 0.015f, 3).validate();
+  Texture::verge(0.4f, 4).validate();
+
+  // Mean and standard deviation over 600 m x 600 m for several footprints: the mean is kept
+  // (fading fine detail must not change the brightness), the spread falls with the footprint,
+  // every value is an albedo.
+  auto stats = [&](const auto& f, float w, double& mean, double& sd) {
+    double s = 0.0, s2 = 0.0;
+    int n = 0;
+    for (int i = 0; i < 400; ++i)
+      for (int j = 0; j < 400; ++j) {
+        const double v =
+            f(1.513f * static_cast<float>(i) - 300.0f + 0.0071f * static_cast<float>(j),
+              1.487f * static_cast<float>(j) - 300.0f, w);
+        s += v;
+        s2 += v * v;
+        ++n;
+      }
+    mean = s / n;
+    sd = std::sqrt(std::max(0.0, s2 / n - mean * mean));
+  };
+  int outside = 0;  // values outside [0, 1] (NaN included)
+  auto albedo = [&](float s, float t, float w) {
+    const float a = asphalt.evaluate(s, t, w);
+    if (!(a >= 0.0f && a <= 1.0f)) ++outside;
+    return a;
+  };
+  double m0, sd0, m1, sd1, m2, sd2;
+  stats(albedo, 0.0f, m0, sd0);
+  stats(albedo, 0.03f, m1, sd1);
+  stats(albedo, 0.3f, m2, sd2);
+  CHECK(outside == 0);
+  F6D_CHECK_NEAR(m1 / m0, 1.0, 0.01);
+  F6D_CHECK_NEAR(m2 / m0, 1.0, 0.01);
+  CHECK(sd0 > sd1);
+  CHECK(sd1 > sd2);
+  // Wear darkens the asphalt by about 2 % on average (stains, cracks, patches).
+  F6D_CHECK_NEAR(m0 / 0.30, 0.976, 0.01);
+
+  // The grain alone: relative std 0.20 at full detail (aggregate), falling with the footprint.
+  auto grain = [&](float s, float t, float w) {
+    SurfaceWear g;
+    g.grain = wear.grain;
+    g.grain_wavelength = wear.grain_wavelength;
+    g.grain_octaves = wear.grain_octaves;
+    return g.factor(s, t, w, 7);
+  };
+  double gm, gsd, gm2, gsd2;
+  stats(grain, 0.0f, gm, gsd);
+  stats(grain, 0.012f, gm2, gsd2);
+  F6D_CHECK_NEAR(gm, 1.0, 0.01);
+  F6D_CHECK_NEAR(gsd, 0.20, 0.03);
+  F6D_CHECK_NEAR(gm2, 1.0, 0.01);
+  CHECK(gsd2 < 0.5 * gsd);
+  CHECK(gsd2 > 0.1 * gsd);
+
+  // Cracks and patches: the sampled means match the closed forms they fade into.
+  double cm, csd, pm, psd;
+  stats([&](float s, float t, float w) { return wear.crackCover(s, t, w, 7); }, 0.0f, cm, csd);
+  F6D_CHECK_NEAR(cm, 0.5 * wear.crack_width / wear.crack_spacing, 0.002);
+  CHECK(wear.crackCover(0.3f, 0.4f, 10.0f, 7) ==
+        Approx(0.5f * wear.crack_width / wear.crack_spacing));
+  stats([&](float s, float t, float w) { return wear.patchFactor(s, t, w, 7); }, 0.0f, pm, psd);
+  F6D_CHECK_NEAR(pm, wear.patchMean(), 0.003);
+  CHECK(wear.patchFactor(0.3f, 0.4f, 10.0f, 7) == wear.patchMean());
+
+  // Band limiting: the value at footprint w (octave weights 1 at wavelength 4 w, 0 at 2 w: a
+  // low-pass whose box equivalent is 2 w wide) predicts the 2 w x 2 w average of the
+  // full-detail texture better than a point sample does.
+  for (const float w : {0.01f, 0.05f}) {
+    std::vector<double> err_bl, err_point;
+    for (int k = 0; k < 300; ++k) {
+      const float x = 0.5f + 1.37f * static_cast<float>(k % 20) + 0.011f * static_cast<float>(k);
+      const float y = 0.2f + 1.41f * static_cast<float>(k / 20);
+      double avg = 0.0;
+      constexpr int kSub = 16;
+      for (int a = 0; a < kSub; ++a)
+        for (int b = 0; b < kSub; ++b)
+          avg += asphalt.evaluate(x + 2.0f * w * ((a + 0.5f) / kSub - 0.5f),
+                                  y + 2.0f * w * ((b + 0.5f) / kSub - 0.5f), 0.0f);
+      avg /= kSub * kSub;
+      err_bl.push_back(asphalt.evaluate(x, y, w) - avg);
+      err_point.push_back(asphalt.evaluate(x, y, 0.0f) - avg);
+    }
+    CHECK(rms(err_bl) < 0.75 * rms(err_point));
+  }
+
+  // Invalid parameters throw.
+  Texture bad = asphalt;
+  bad.wear.grain_octaves = 0;
+  CHECK_THROWS_AS(bad.validate(), InvalidArgument);
+  bad = asphalt;
+  bad.wear.patch_low = 0.2f;
+  CHECK_THROWS_AS(bad.validate(), InvalidArgument);
+  bad = asphalt;
+  bad.wear.patch_max_size = 8.0f;
+  CHECK_THROWS_AS(bad.validate(), InvalidArgument);
 }
 
 TEST_CASE("sim scene: rigid motion, yaw rate and ego trajectory at time t") {
