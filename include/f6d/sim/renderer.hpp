@@ -449,11 +449,15 @@ class CameraRenderer {
     }
     if (options_.supersampling > 1) {
       corner_keys_.resize(static_cast<std::size_t>(W + 1) * static_cast<std::size_t>(H + 1));
-      parallelForRange(
-          0, H + 1, [&](int j0, int j1) { cornerRows(j0, j1); }, 4, options_.threads);
+      parallelForChunks(
+          0, H + 1, std::max(1, (H + 1) / kRowsPerChunk),
+          [&](int j0, int j1) { cornerRows(j0, j1); }, options_.threads);
     }
-    parallelForRange(
-        0, H, [&](int y0, int y1) { renderRows(y0, y1, gt, flags); }, 4, options_.threads);
+    // Blocks of rows taken by whichever thread is free: the cost per row varies a lot (sky,
+    // ground with textures), so one half per thread would leave one thread waiting.
+    parallelForChunks(
+        0, H, std::max(1, H / kRowsPerChunk),
+        [&](int y0, int y1) { renderRows(y0, y1, gt, flags); }, options_.threads);
     if (photometric_.blur_sigma > 0.0) blurRadiance();
     image.resize(W, H);
     if (grey) grey->resize(W, H);
@@ -609,6 +613,7 @@ class CameraRenderer {
 
  private:
   static constexpr double kPiD = 3.14159265358979323846;
+  static constexpr int kRowsPerChunk = 16;  // rows per block of the parallel render loops
   static float dot3f(const float* a, const float* b) { return detail::dot3(a, b); }
 
   void buildRayTable() {
