@@ -281,19 +281,6 @@ void stageAccuracy(const World& w, const Rendered& r, const Rectified& rect, con
 }
 
 // ---- Stage 6: write -------------------------------------------------------------------------
-/// The rectified pair, left over right, with epipolar lines (every 25 rows at scale 1).
-f6d::Image<f6d::Rgb8> pairPicture(const f6d::Image<std::uint8_t>& l,
-                                  const f6d::Image<std::uint8_t>& r,
-                                  f6d::ImageView<const std::uint8_t> ml,
-                                  f6d::ImageView<const std::uint8_t> mr, int spacing) {
-  f6d::Image<f6d::Rgb8> a = f6d::viz::greyToRgb(l.view()), b = f6d::viz::greyToRgb(r.view());
-  f6d::viz::tintMasked(a.view(), ml, f6d::viz::colors::kRed, 0.35f);
-  f6d::viz::tintMasked(b.view(), mr, f6d::viz::colors::kRed, 0.35f);
-  f6d::viz::drawEpipolarLines(a.view(), spacing, f6d::viz::colors::kGreen, 0.8f);
-  f6d::viz::drawEpipolarLines(b.view(), spacing, f6d::viz::colors::kGreen, 0.8f);
-  return f6d::viz::concatenate<f6d::Rgb8>({std::as_const(a).view(), std::as_const(b).view()},
-                                          f6d::viz::Layout::kStacked, 4, f6d::viz::colors::kWhite);
-}
 
 void stageWrite(const Rendered& r, const Rectified& rect, const Stereo& s, const Options& o) {
   namespace fs = std::filesystem;
@@ -333,13 +320,14 @@ void stageWrite(const Rendered& r, const Rectified& rect, const Stereo& s, const
 
   const int spacing = std::max(8, int(std::lround(25 * o.scale)));
   const f6d::StereoFrameResult& sg = s.sgm_result;
-  const auto cyl = pairPicture(sg.left, sg.right, rect.cylinder.validMask(f6d::StereoSide::kLeft),
-                               rect.cylinder.validMask(f6d::StereoSide::kRight), spacing);
+  const auto cyl = f6d::viz::rectifiedPairPicture(
+      sg.left, sg.right, rect.cylinder.validMask(f6d::StereoSide::kLeft),
+      rect.cylinder.validMask(f6d::StereoSide::kRight), spacing);
   write("rectified_cylindrical.png", cyl.view());
   writeDoc("pipeline_rectified_cylindrical.jpg", cyl);
-  const auto pla =
-      pairPicture(rect.plane_left, rect.plane_right, rect.plane.validMask(f6d::StereoSide::kLeft),
-                  rect.plane.validMask(f6d::StereoSide::kRight), spacing);
+  const auto pla = f6d::viz::rectifiedPairPicture(
+      rect.plane_left, rect.plane_right, rect.plane.validMask(f6d::StereoSide::kLeft),
+      rect.plane.validMask(f6d::StereoSide::kRight), spacing);
   write("rectified_planar.png", pla.view());
   writeDoc("pipeline_rectified_planar.jpg", pla);
 

@@ -651,3 +651,24 @@ TEST_CASE("viz/draw: lines, epipolar lines, masks, joining, halving") {
   CHECK(g(1, 1) == k);
   CHECK(g(0, 0) == w);
 }
+
+TEST_CASE("viz/draw: rectified pair picture (stacked, masks tinted, epipolar lines)") {
+  using f6d::Rgb8;
+  namespace viz = f6d::viz;
+  f6d::Image<std::uint8_t> l(12, 6, 100), r(12, 6, 50), ml(12, 6, 255), mr(12, 6, 255);
+  ml(0, 0) = 0;  // one pixel outside the left lens
+  const f6d::Image<Rgb8> p = viz::rectifiedPairPicture(l, r, ml, mr, 4);
+  REQUIRE(p.width() == 12);
+  REQUIRE(p.height() == 6 + 4 + 6);
+  const auto eq = [](Rgb8 a, Rgb8 b) { return a.r == b.r && a.g == b.g && a.b == b.b; };
+  // Left on top (grey 100), white gap, right below (grey 50); rows 2 of each carry a line.
+  CHECK(eq(p(5, 0), Rgb8{100, 100, 100}));
+  CHECK(eq(p(5, 7), viz::colors::kWhite));
+  CHECK(eq(p(5, 11), Rgb8{50, 50, 50}));
+  CHECK(eq(p(5, 2), viz::mix(Rgb8{100, 100, 100}, viz::colors::kGreen, 0.8f)));
+  CHECK(eq(p(5, 12), viz::mix(Rgb8{50, 50, 50}, viz::colors::kGreen, 0.8f)));
+  CHECK(eq(p(0, 0), viz::mix(Rgb8{100, 100, 100}, viz::colors::kRed, 0.35f)));
+  CHECK(eq(p(1, 0), Rgb8{100, 100, 100}));
+  CHECK_THROWS_AS(viz::rectifiedPairPicture(l, r, ml, f6d::Image<std::uint8_t>(3, 3, 1), 4),
+                  f6d::InvalidArgument);
+}

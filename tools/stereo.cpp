@@ -514,14 +514,9 @@ void runPipeline(const Options& o, const StereoRig<typename Config::Camera>& rig
   out.timing = buf;
   ri.left = res.left;
   ri.right = res.right;
-  Image<Rgb8> a = viz::greyToRgb(res.left.view()), b = viz::greyToRgb(res.right.view());
-  viz::tintMasked(a.view(), pipeline.validMask(StereoSide::kLeft), viz::colors::kRed, 0.35f);
-  viz::tintMasked(b.view(), pipeline.validMask(StereoSide::kRight), viz::colors::kRed, 0.35f);
-  const int spacing = std::max(8, o.rect_size.height / 16);
-  viz::drawEpipolarLines(a.view(), spacing, viz::colors::kGreen, 0.8f);
-  viz::drawEpipolarLines(b.view(), spacing, viz::colors::kGreen, 0.8f);
-  ri.pair = viz::concatenate<Rgb8>({std::as_const(a).view(), std::as_const(b).view()},
-                                   viz::Layout::kStacked, 4, viz::colors::kWhite);
+  ri.pair = viz::rectifiedPairPicture(res.left, res.right, pipeline.validMask(StereoSide::kLeft),
+                                      pipeline.validMask(StereoSide::kRight),
+                                      std::max(8, o.rect_size.height / 16));
   if (!o.no_ply) {
     cloudToPly(res.cloud, o.ply_frame == "vehicle" ? CloudFrame::kVehicle : CloudFrame::kRectified,
                out.cloud);

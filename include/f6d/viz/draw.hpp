@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <initializer_list>
+#include <utility>
 
 #include "f6d/core/error.hpp"
 #include "f6d/image/image.hpp"
@@ -164,6 +165,22 @@ Image<T> concatenate(std::initializer_list<ImageView<const T>> images, Layout la
     }
   }
   return out;
+}
+
+/// @brief A rectified pair as one picture: left over right (4 px white gap), pixels outside
+/// each lens mask tinted red, green epipolar lines every `spacing` rows (as drawEpipolarLines).
+/// Throws InvalidArgument when an image and its mask differ in size or spacing <= 0.
+inline Image<Rgb8> rectifiedPairPicture(ImageView<const std::uint8_t> left,
+                                        ImageView<const std::uint8_t> right,
+                                        ImageView<const std::uint8_t> mask_left,
+                                        ImageView<const std::uint8_t> mask_right, int spacing) {
+  Image<Rgb8> a = greyToRgb(left), b = greyToRgb(right);
+  tintMasked(a.view(), mask_left, colors::kRed, 0.35f);
+  tintMasked(b.view(), mask_right, colors::kRed, 0.35f);
+  drawEpipolarLines(a.view(), spacing, colors::kGreen, 0.8f);
+  drawEpipolarLines(b.view(), spacing, colors::kGreen, 0.8f);
+  return concatenate<Rgb8>({std::as_const(a).view(), std::as_const(b).view()}, Layout::kStacked, 4,
+                           colors::kWhite);
 }
 
 /// @brief Half-size image (2 x 2 box mean; an odd last row or column is averaged with itself):
