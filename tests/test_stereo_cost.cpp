@@ -3,6 +3,7 @@
 // layouts), the SGM kernels directly, mutual information learning an intensity mapping, and a
 // Middlebury smoke test of the whole matcher.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <random>
@@ -121,29 +122,40 @@ TEST_CASE("Census descriptors match a brute-force transform", "[stereo][cost]") 
   std::mt19937 rng(3);
   const auto img = randomImage(37, 23, rng);
   for (CensusMode mode : {CensusMode::Full, CensusMode::CenterSymmetric, CensusMode::Mean}) {
-    for (auto [ww, wh] : {std::pair{9, 7}, std::pair{5, 5}, std::pair{3, 1}, std::pair{7, 9}}) {
+    // window (samples) and sample spacing (sparse census)
+    for (auto [ww, wh, sx, sy] :
+         {std::array{9, 7, 1, 1}, std::array{5, 5, 1, 1}, std::array{3, 1, 1, 1},
+          std::array{7, 9, 1, 1}, std::array{5, 5, 2, 2}, std::array{7, 3, 1, 3},
+          std::array{3, 5, 3, 1}}) {
       CensusParams p;
       p.window_width = ww;
       p.window_height = wh;
+      p.step_x = sx;
+      p.step_y = sy;
       p.mode = mode;
-      Image<std::uint64_t> desc;
+      INFO("window " << ww << "x" << wh << " step " << sx << "x" << sy << " mode " << int(mode));
+      Image<std::uint64_t> desc, sheared;
       Image<std::uint8_t> pad;
       censusTransform(img, p, desc, pad);
+      // The sheared transform with a zero field is the plain one, bit for bit.
+      const Image<float> zero(img.width(), img.height(), 0.f);
+      shearedCensusTransform(img, p, zero.view(), zero.view(), sheared);
       auto at = [&](int x, int y) {
         return int(img(std::clamp(x, 0, img.width() - 1), std::clamp(y, 0, img.height() - 1)));
       };
+      const int rx = ww / 2 * sx, ry = wh / 2 * sy;
       for (int y = 0; y < img.height(); ++y)
         for (int x = 0; x < img.width(); ++x) {
           std::uint64_t ref = 0;
           int mean = 0;
           if (mode == CensusMode::Mean) {
             int sum = 0;
-            for (int dy = -wh / 2; dy <= wh / 2; ++dy)
-              for (int dx = -ww / 2; dx <= ww / 2; ++dx) sum += at(x + dx, y + dy);
+            for (int dy = -ry; dy <= ry; dy += sy)
+              for (int dx = -rx; dx <= rx; dx += sx) sum += at(x + dx, y + dy);
             mean = (sum + ww * wh / 2) / (ww * wh);
           }
-          for (int dy = -wh / 2; dy <= wh / 2; ++dy)
-            for (int dx = -ww / 2; dx <= ww / 2; ++dx) {
+          for (int dy = -ry; dy <= ry; dy += sy)
+            for (int dx = -rx; dx <= rx; dx += sx) {
               const bool before = dy < 0 || (dy == 0 && dx < 0);
               if (mode == CensusMode::Full && dx == 0 && dy == 0) continue;
               if (mode == CensusMode::CenterSymmetric && !before) continue;
@@ -157,8 +169,17 @@ TEST_CASE("Census descriptors match a brute-force transform", "[stereo][cost]") 
               ref = (ref << 1) | (bit ? 1u : 0u);
             }
           REQUIRE(desc(x, y) == ref);
+          REQUIRE(sheared(x, y) == ref);
         }
     }
+  }
+  {
+    // Bad sample spacing and windows too wide with it.
+    CensusParams p;
+    p.step_x = 0;
+    CHECK_THROWS_AS(p.validate(), InvalidArgument);
+    p.step_x = 4;  // 9 samples 4 apart span 33 > 31 columns
+    CHECK_THROWS_WITH(p.validate(), Catch::Contains("larger than 31x31"));
   }
   // Reversed, padded layout of the right descriptors.
   CensusParams p;
@@ -170,6 +191,101 @@ TEST_CASE("Census descriptors match a brute-force transform", "[stereo][cost]") 
   for (int y = 0; y < img.height(); ++y)
     for (int j = -4; j < img.width() + 4; ++j)
       REQUIRE(rev(j + 4, y) == fwd(std::clamp(img.width() - 1 - j, 0, img.width() - 1), y));
+}
+
+TEST_CASE("Sheared census: integer shears against brute force; a slanted plane matches better",
+          "[stereo][cost]") {
+  std::mt19937 rng(11);
+  const auto img = randomImage(41, 29, rng);
+  auto at = [&](int x, int y) {
+    return int(img(std::clamp(x, 0, img.width() - 1), std::clamp(y, 0, img.height() - 1)));
+  };
+  // Integer per-pixel shears (no interpolation): the sample of offset (dx, dy) of (x, y) is
+  // (x + dx (1 - gx) - dy gy, y + dy).
+  Image<float> gx(img.width(), img.height()), gy(img.width(), img.height());
+  std::uniform_int_distribution<int> ug(-1, 2);
+  for (int y = 0; y < img.height(); ++y)
+    for (int x = 0; x < img.width(); ++x) {
+      gx(x, y) = float(ug(rng) % 2);  // 0 or 1 (1: the window collapses onto its column)
+      gy(x, y) = float(ug(rng));
+    }
+  for (CensusMode mode : {CensusMode::Full, CensusMode::CenterSymmetric}) {
+    CensusParams p;
+    p.window_width = 5;
+    p.window_height = 5;
+    p.mode = mode;
+    Image<std::uint32_t> desc;
+    shearedCensusTransform(img, p, gx.view(), gy.view(), desc);
+    for (int y = 0; y < img.height(); ++y)
+      for (int x = 0; x < img.width(); ++x) {
+        const int sx = 1 - int(gx(x, y)), sy = int(gy(x, y));
+        std::uint32_t ref = 0;
+        for (int dy = -2; dy <= 2; ++dy)
+          for (int dx = -2; dx <= 2; ++dx) {
+            const bool before = dy < 0 || (dy == 0 && dx < 0);
+            if (mode == CensusMode::Full && dx == 0 && dy == 0) continue;
+            if (mode == CensusMode::CenterSymmetric && !before) continue;
+            const int a = at(x + dx * sx - dy * sy, y + dy);
+            const int b = mode == CensusMode::Full ? at(x, y) : at(x - dx * sx + dy * sy, y - dy);
+            ref = (ref << 1) | (a < b ? 1u : 0u);
+          }
+        REQUIRE(desc(x, y) == ref);
+      }
+  }
+  // A slanted plane d(x, y) = 6 + 0.35 (y - 32) seen by a smooth random texture: the right
+  // image is the left one resampled by the disparity. With the plane's gradient as the shear,
+  // the census cost at the true disparity is lower than with square windows.
+  const int W = 96, H = 64;
+  Image<float> tex(W + 40, H);
+  std::normal_distribution<float> nd(0.f, 40.f);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W + 40; ++x) tex(x, y) = nd(rng);
+  Image<float> smooth(W + 40, H);  // 3x3 box: texture wider than a pixel
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W + 40; ++x) {
+      float sum = 0;
+      for (int j = -1; j <= 1; ++j)
+        for (int i = -1; i <= 1; ++i)
+          sum += tex(std::clamp(x + i, 0, W + 39), std::clamp(y + j, 0, H - 1));
+      smooth(x, y) = 128.f + sum / 9.f;
+    }
+  const auto disparity = [](double, double y) { return 6.0 + 0.35 * (y - 32.0); };
+  Image<std::uint8_t> left(W, H), right(W, H);
+  auto sampleTex = [&](double x, int y) {
+    const double xc = std::clamp(x + 20.0, 0.0, double(W + 38));
+    const int x0 = int(xc);
+    const double a = xc - x0;
+    return (1 - a) * smooth(x0, y) + a * smooth(x0 + 1, y);
+  };
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      left(x, y) = std::uint8_t(std::clamp(std::lround(sampleTex(x, y)), 0L, 255L));
+      // right(xr) = left(xr + d(xr + d, y)): d is constant along rows, so d(xr, y) will do.
+      right(x, y) =
+          std::uint8_t(std::clamp(std::lround(sampleTex(x + disparity(x, y), y)), 0L, 255L));
+    }
+  CensusParams p;
+  p.window_width = 9;
+  p.window_height = 7;
+  Image<std::uint64_t> dl, dr_plain, dr_sheared;
+  Image<std::uint8_t> pad;
+  censusTransform(left, p, dl, pad);
+  censusTransform(right, p, dr_plain, pad);
+  Image<float> sgx(W, H, 0.f), sgy(W, H, 0.35f);
+  shearedCensusTransform(right, p, sgx.view(), sgy.view(), dr_sheared);
+  long plain = 0, sheared = 0, n = 0;
+  for (int y = 8; y < H - 8; ++y)
+    for (int x = 20; x < W - 8; ++x) {
+      const int xr = x - int(std::lround(disparity(x, y)));
+      if (std::abs(disparity(x, y) - std::round(disparity(x, y))) > 0.1) continue;
+      plain += f6d::stereo::detail::popcount64(dl(x, y) ^ dr_plain(xr, y));
+      sheared += f6d::stereo::detail::popcount64(dl(x, y) ^ dr_sheared(xr, y));
+      ++n;
+    }
+  REQUIRE(n > 100);
+  INFO("mean census cost at the true disparity: square "
+       << double(plain) / double(n) << ", sheared " << double(sheared) / double(n));
+  CHECK(double(sheared) < 0.6 * double(plain));
 }
 
 TEST_CASE("Census cost rows: values and every ISA against the scalar reference",

@@ -33,9 +33,11 @@ against Middlebury ground truth. Masks as OpenCV's stereo test: left/right groun
 
   --middlebury DIR     ground truth DIR/disp2.png (+ DIR/disp6.png if present), scale from
                        DIR/../datasets.xml (by the folder name) unless --gt-scale is given
-  --gt FILE            left ground truth PNG (value = disparity * scale, 0 = unknown)
-  --gt-right FILE      right ground truth PNG (optional)
-  --gt-scale S         ground-truth scale (tsukuba 16, the other 2001 scenes 8)
+  --gt FILE            left ground truth: PNG of disparity * scale, 0 = unknown (8-bit as
+                       Middlebury v2, 16-bit as KITTI), or PFM in pixels, inf = unknown
+  --gt-right FILE      right ground truth, same formats (optional)
+  --gt-scale S         ground-truth scale of a PNG (tsukuba 16, the other 2001 scenes 8,
+                       KITTI 256)
   --disp-scale S       scale of a PNG disparity (default 1; ignored for PFM)
   --border N           ignored border in pixels (default 10)
   --no-right MODE      without right ground truth: all (every known pixel non-occluded,
@@ -72,8 +74,25 @@ Image<float> readDisparity(const std::string& path, double scale) {
   return d;
 }
 
+/// Ground truth: PFM in pixels (Middlebury v3; inf or NaN = unknown, scale ignored), or a PNG of
+/// disparity * scale with 0 = unknown, 8-bit (Middlebury v2) or 16-bit (KITTI: scale 256).
 Image<float> readGroundTruth(const std::string& path, double scale) {
-  return groundTruthFromPng(io::readGray8(path), float(scale));
+  if (endsWith(path, ".pfm")) {
+    Image<float> g = io::readPfm(path);
+    for (int y = 0; y < g.height(); ++y)
+      for (int x = 0; x < g.width(); ++x)
+        if (!std::isfinite(g(x, y))) g(x, y) = std::numeric_limits<float>::quiet_NaN();
+    return g;
+  }
+  if (io::probe(path).bitDepth <= 8) return groundTruthFromPng(io::readGray8(path), float(scale));
+  require(scale > 0, "f6d-eval-stereo: ground-truth scale must be positive, got ", scale);
+  const Image<std::uint16_t> png = io::readGray16(path);
+  Image<float> g(png.width(), png.height());
+  for (int y = 0; y < g.height(); ++y)
+    for (int x = 0; x < g.width(); ++x)
+      g(x, y) = png(x, y) == 0 ? std::numeric_limits<float>::quiet_NaN()
+                               : float(double(png(x, y)) / scale);
+  return g;
 }
 
 void printRegion(const char* name, const RegionScores& r) {
@@ -175,7 +194,8 @@ int main(int argc, char** argv) {
                 xml.string(), "' (give --gt-scale)");
       }
     }
-    require(gt_scale > 0, "f6d-eval-stereo: --gt-scale is required with --gt");
+    require(gt_scale > 0 || endsWith(gt_path, ".pfm"),
+            "f6d-eval-stereo: --gt-scale is required with a PNG --gt");
     const Image<float> disp = readDisparity(disp_path, disp_scale);
     const Image<float> gl = readGroundTruth(gt_path, gt_scale);
     Image<float> gr;

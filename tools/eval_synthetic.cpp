@@ -28,6 +28,9 @@
 #include "f6d/camera/equidistant.hpp"
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/image/image.hpp"
+#include "f6d/io/image_io.hpp"
+#include "f6d/pipeline/ground_plane.hpp"
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
 #include "f6d/pipeline/synthetic_eval.hpp"
@@ -67,8 +70,13 @@ Stereo pipeline on the rendered fisheye intersection, scored against exact groun
                       (same sensor model) instead of the rectified fisheye pair: what the
                       matchers do with the full detail of the virtual camera
   --sgm-fill          SGM hole filling on (default off: unmatched pixels count as errors)
+  --ground-shear      SGM census windows of the right image sheared by the disparity gradient
+                      of the flat road (pipeline/ground_plane.hpp) wherever the road could be
   --matchers LIST     sgm, zssd or both (default sgm,zssd)
   --threads N         threads (default: all)
+  --dump PREFIX       write, per frame and matcher, PREFIX_s<seed>_t<k>_<matcher>.png: the
+                      rectified left image beside the error picture (green: within 1 px,
+                      red: wrong, blue: unmatched, black: not scored)
   --quiet             no per-frame lines
   --json              print a JSON summary as the last line
 )";
@@ -116,6 +124,8 @@ struct Options {
   bool sgm = true, zssd = true;
   int threads = 0;
   bool quiet = false, json = false;
+  std::string dump;
+  bool ground_shear = false;
 };
 
 Options parse(int argc, char** argv) {
@@ -175,6 +185,10 @@ Options parse(int argc, char** argv) {
       if (!o.sgm && !o.zssd) usageError("--matchers: sgm, zssd or sgm,zssd");
     } else if (a == "--threads") {
       o.threads = int(toDouble(a, value()));
+    } else if (a == "--ground-shear") {
+      o.ground_shear = true;
+    } else if (a == "--dump") {
+      o.dump = value();
     } else if (a == "--quiet") {
       o.quiet = true;
     } else if (a == "--json") {
@@ -278,6 +292,42 @@ typename f6d::StereoPipeline<Config>::Params pipelineParams(const Options& o,
   return p;
 }
 
+/// The rectified left image above the error picture: green within 1 px, red wrong, blue
+/// unmatched, black not scored (no ground truth, outside the lens or not selected).
+template <class Virtual>
+void writeErrorPicture(const std::string& path, f6d::ImageView<const std::uint8_t> left,
+                       const f6d::stereo::DisparityImage& disparity,
+                       const f6d::SyntheticGroundTruth<Virtual>& gt,
+                       f6d::ImageView<const std::uint8_t> mask,
+                       f6d::ImageView<const std::uint8_t> select) {
+  const int W = left.width(), H = left.height();
+  f6d::Image<f6d::Rgb8> pic(f6d::Size{W, 2 * H});
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const std::uint8_t g = left(x, y);
+      pic(x, y) = f6d::Rgb8{g, g, g};
+      const float dg = gt.disparity()(x, y);
+      const bool scored = gt.status()(x, y) == f6d::sim::kGtVisible && std::isfinite(dg) &&
+                          mask(x, y) != 0 && (select.empty() || select(x, y) != 0);
+      const auto shade = [&](int r, int gg, int b) {
+        const int k = 96 + g * 159 / 255;
+        return f6d::Rgb8{std::uint8_t(r * k / 255), std::uint8_t(gg * k / 255),
+                         std::uint8_t(b * k / 255)};
+      };
+      f6d::Rgb8 c{0, 0, 0};
+      if (scored) {
+        if (!disparity.valid(x, y))
+          c = shade(40, 80, 255);
+        else if (std::abs(disparity.at(x, y) - dg) > 1.f)
+          c = shade(255, 40, 40);
+        else
+          c = shade(40, 200, 40);
+      }
+      pic(x, y + H) = c;
+    }
+  f6d::io::writeImage(path, pic.view());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -304,6 +354,12 @@ int main(int argc, char** argv) {
     if (o.sgm) sgm = std::make_unique<f6d::StereoPipeline<SgmConfig>>(rect, sgm_params);
     if (o.zssd) zssd = std::make_unique<f6d::StereoPipeline<ZssdConfig>>(rect, zssd_params);
     const auto geometry = rect.geometry();
+    f6d::GroundDisparity ground;
+    if (o.ground_shear && sgm) {
+      f6d::groundDisparity(geometry, rect.T_vehicle_rect(), rect.size(), f6d::GroundPlane(), 200.0,
+                           ground);
+      sgm->matcher().cost().setRightShear(ground.gx.view(), ground.gy.view());
+    }
     const f6d::stereo::DisparityRange& range = sgm ? sgm->disparityRange() : zssd->disparityRange();
     std::printf(
         "f6d-eval-synthetic: fisheye %dx%d (f = %.0f px, b = %.2f m) -> cylindrical %dx%d "
@@ -378,6 +434,38 @@ int main(int argc, char** argv) {
             pipeline.process(frame.left, frame.right, res);
           }
           tm.add(res.timings);
+          if (!o.dump.empty() && std::strcmp(name, sgm ? "sgm" : "zssd") == 0) {
+            // The rectified pair and the scored ground truth (16-bit PNG, disparity * 16, 0: not
+            // scored), for f6d-stereo and f6d-eval-stereo --gt ... --gt-scale 16.
+            const std::string stem =
+                o.dump + "_s" + std::to_string(seed) + "_t" + std::to_string(k);
+            const auto& L = direct ? dframe.left : res.left;
+            const auto& R = direct ? dframe.right : res.right;
+            f6d::io::writeImage(stem + "_left.png", L.view());
+            f6d::io::writeImage(stem + "_right.png", R.view());
+            f6d::Image<std::uint16_t> g16(L.size());
+            for (int y = 0; y < g16.height(); ++y)
+              for (int x = 0; x < g16.width(); ++x) {
+                const float dg = gt.disparity()(x, y);
+                const bool scored = gt.status()(x, y) == f6d::sim::kGtVisible &&
+                                    std::isfinite(dg) && dg > 0.f &&
+                                    rect.validMask(f6d::StereoSide::kLeft)(x, y) != 0 &&
+                                    (o.surface == Surface::kAll || select(x, y) != 0);
+                g16(x, y) = scored ? std::uint16_t(std::lround(dg * 16.f)) : 0;
+              }
+            f6d::io::writeImage(stem + "_gt.png", g16.view());
+          }
+          if (!o.dump.empty()) {
+            const f6d::ImageView<const std::uint8_t> img =
+                direct ? f6d::ImageView<const std::uint8_t>(dframe.left.view())
+                       : f6d::ImageView<const std::uint8_t>(res.left.view());
+            writeErrorPicture(o.dump + "_s" + std::to_string(seed) + "_t" + std::to_string(k) +
+                                  "_" + name + ".png",
+                              img, res.disparity, gt, rect.validMask(f6d::StereoSide::kLeft),
+                              o.surface == Surface::kAll
+                                  ? f6d::ImageView<const std::uint8_t>()
+                                  : f6d::ImageView<const std::uint8_t>(select.view()));
+          }
           const auto s = eval.add(res.disparity, res.range, gt,
                                   o.surface == Surface::kAll
                                       ? f6d::ImageView<const std::uint8_t>()

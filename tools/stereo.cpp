@@ -93,6 +93,7 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
                            L1 9, L2 5, 2 iterations), mi (hierarchical mutual information),
                            census+mi
   --window WxH             census window (default 9x7; at most 64 bits)
+  --census-step XxY        spacing of the census samples in pixels (default 1x1; sparse census)
   --paths 4|8|16           aggregation paths (default 8)
   --dmin N, --dmax N       disparity range [dmin, dmax) (default 0, 64)
   --p1 N, --p2 N           penalties (default: the matcher's defaults for the cost)
@@ -103,6 +104,7 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
   --speckle-diff PX        speckle region tolerance in pixels (default 1)
   --median                 3x3 median of the valid pixels
   --fill                   fill holes (Hirschmueller 2008): every pixel gets a disparity
+  --no-fill                leave them unmatched (after a preset that fills)
   --subpixel M             parabola (default), equiangular, none
   --threads N              threads (default: all)
   --right-out PATH         also write the right disparity (integer, PFM; sgm only)
@@ -116,6 +118,7 @@ struct Options {
   std::string matcher = "sgm";
   int paths = 8, dmin = 0, dmax = 64, threads = 0;
   int window_w = 9, window_h = 7;
+  int step_x = 1, step_y = 1;
   bool quiet = false;
   SgmParams sgm;
   bool p1_set = false, p2_set = false, dmax_set = false, dmin_set = false;
@@ -142,6 +145,8 @@ void fisheyePreset(Options& o) {
   o.cost = p.cost.params().mode == CensusMode::CenterSymmetric ? "census-cs" : "census";
   o.window_w = p.cost.params().window_width;
   o.window_h = p.cost.params().window_height;
+  o.step_x = p.cost.params().step_x;
+  o.step_y = p.cost.params().step_y;
   o.paths = 8;
   o.sgm = p.sgm;
   o.p1_set = o.p2_set = true;
@@ -226,6 +231,11 @@ Options parse(int argc, char** argv) {
       const std::string v = value();
       if (std::sscanf(v.c_str(), "%dx%d", &o.window_w, &o.window_h) != 2)
         usageError("--window: expected WxH, got '" + v + "'");
+    } else if (a == "--census-step") {
+      const std::string v = value();
+      if (std::sscanf(v.c_str(), "%dx%d", &o.step_x, &o.step_y) != 2 || o.step_x < 1 ||
+          o.step_y < 1)
+        usageError("--census-step: expected XxY with X, Y >= 1, got '" + v + "'");
     } else if (a == "--paths") {
       o.paths = toInt("--paths", value());
       if (o.paths != 4 && o.paths != 8 && o.paths != 16) usageError("--paths: 4, 8 or 16");
@@ -255,6 +265,8 @@ Options parse(int argc, char** argv) {
       o.sgm.median = true;
     } else if (a == "--fill") {
       o.sgm.fill_holes = true;
+    } else if (a == "--no-fill") {
+      o.sgm.fill_holes = false;
     } else if (a == "--subpixel") {
       const std::string m = value();
       if (m == "parabola")
@@ -374,6 +386,8 @@ CensusParams censusParams(const Options& o) {
   CensusParams cp;
   cp.window_width = o.window_w;
   cp.window_height = o.window_h;
+  cp.step_x = o.step_x;
+  cp.step_y = o.step_y;
   if (o.cost == "census-cs") cp.mode = CensusMode::CenterSymmetric;
   if (o.cost == "census-mean") cp.mode = CensusMode::Mean;
   return cp;

@@ -8,6 +8,9 @@
 #       demo       the demo's fisheye pair and rig file: the tool's disparity is the demo's
 #                  (the same StereoPipeline), and its cloud has the demo's points
 #       ros        a real fisheye pair with the ROS camera_info pair: rectified, matched, cloud
+#       synthetic  f6d-eval-synthetic --dump: its rectified pair through f6d-stereo, scored by
+#                  f6d-eval-stereo against the dumped 16-bit ground truth, agrees with its own
+#                  score
 # Exit 0 pass, 1 fail, 77 skipped (data missing).
 set -u
 case_name=$1 bin=$2 data=$3 work=$4
@@ -98,6 +101,28 @@ ros)
   n=$(ply_vertices ros.ply)
   [ "${n:-0}" -gt 100000 ] || fail "ros.ply has ${n:-no} of 240000 possible vertices"
   echo "ok: $n points"
+  ;;
+synthetic)
+  "$bin/f6d-eval-synthetic" --scale 0.5 --seeds 3 --times 0.8 --matchers sgm --quiet \
+    --dump syn --json >syn.txt || fail "f6d-eval-synthetic"
+  for f in syn_s3_t0_left.png syn_s3_t0_right.png syn_s3_t0_gt.png syn_s3_t0_sgm.png; do
+    [ -s "$f" ] || fail "$f not written"
+  done
+  own=$(tail -n 1 syn.txt | sed -n 's/.*"sgm":{"bands":{"all":{[^}]*"bad1":\([0-9.eE+-]*\).*/\1/p')
+  [ -n "$own" ] || fail "no SGM bad1 in the JSON"
+  # The fisheye preset of the pipeline, on the dumped rectified pair.
+  "$S" syn_s3_t0_left.png syn_s3_t0_right.png -o syn --cost census-cs --window 11x11 \
+    --p1 16 --p2 190 --median --dmax 64 --quiet || fail "f6d-stereo on the dumped pair"
+  expect 1 "gt-scale is required" "$bin/f6d-eval-stereo" syn.pfm --gt syn_s3_t0_gt.png
+  "$bin/f6d-eval-stereo" syn.pfm --gt syn_s3_t0_gt.png --gt-scale 16 --border 0 --no-right all \
+    --json >eval.txt || fail "f6d-eval-stereo on the 16-bit ground truth"
+  bad=$(tail -n 1 eval.txt | sed -n 's/.*"nonocc":{[^}]*"bad1":\([0-9.eE+-]*\).*/\1/p')
+  [ -n "$bad" ] || fail "no nonocc bad1 in the JSON"
+  # Same matcher, same pair; the two tools score slightly different pixel sets (the dump has
+  # no right-image mask) and fixed versus per-column disparity ranges: within 3 points.
+  awk -v a="$own" -v b="$bad" 'BEGIN { d = 100 * a - b; exit !(d < 3 && d > -3) }' ||
+    fail "f6d-eval-stereo says bad-1 $bad %, f6d-eval-synthetic $own"
+  echo "ok: bad-1 $bad % (f6d-eval-synthetic: $own)"
   ;;
 *)
   fail "unknown case '$case_name'"

@@ -44,9 +44,19 @@ enum class CensusMode {
 
 /// Parameters of the census transform.
 struct CensusParams {
-  int window_width = 9;   ///< odd, >= 3
-  int window_height = 7;  ///< odd, >= 1
+  int window_width = 9;   ///< samples per row, odd, >= 3
+  int window_height = 7;  ///< samples per column, odd, >= 1
   CensusMode mode = CensusMode::Full;
+  /// Spacing of the samples in pixels (sparse census, Zabih and Woodfill 1994; Hirschmueller
+  /// and Scharstein 2009): the window spans (window_width - 1) step_x + 1 columns and
+  /// (window_height - 1) step_y + 1 rows with the same number of bits. For images sampled finer
+  /// than the optics resolve (a cylindrical rectification of a fisheye, vertically), a step of 2
+  /// compares pixels that carry independent information.
+  int step_x = 1;
+  int step_y = 1;
+
+  int extentX() const { return (window_width - 1) * step_x + 1; }   ///< columns spanned
+  int extentY() const { return (window_height - 1) * step_y + 1; }  ///< rows spanned
 
   /// Number of descriptor bits.
   int bits() const {
@@ -59,8 +69,10 @@ struct CensusParams {
             "CensusParams: window_width must be odd and >= 3, got ", window_width);
     require(window_height >= 1 && window_height % 2 == 1,
             "CensusParams: window_height must be odd and >= 1, got ", window_height);
-    require(window_width <= 31 && window_height <= 31, "CensusParams: window larger than 31x31 (",
-            window_width, "x", window_height, ")");
+    require(step_x >= 1 && step_y >= 1, "CensusParams: step_x and step_y must be >= 1, got ",
+            step_x, " and ", step_y);
+    require(extentX() <= 31 && extentY() <= 31, "CensusParams: window larger than 31x31 pixels (",
+            window_width, "x", window_height, " samples, step ", step_x, "x", step_y, ")");
     require(bits() <= 64, "CensusParams: window ", window_width, "x", window_height, " needs ",
             bits(), " descriptor bits, at most 64 are supported");
   }
@@ -76,6 +88,18 @@ struct CensusParams {
 template <class D = std::uint64_t>
 void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, Image<D>& out,
                      Image<std::uint8_t>& padded, int reverse_pad = 0);
+
+/// @brief Census descriptors of `img` with a per-pixel affine window: the sample of window
+/// offset (dx, dy) of pixel (x, y) is taken, bilinearly interpolated, at
+/// (x + dx (1 - gx(x, y)) - dy gy(x, y), y + dy), borders replicated. With gx, gy the
+/// disparity gradient of a plane (d(x + dx, y + dy) = d + gx dx + gy dy), these are the right
+/// image's samples that correspond to a square left window on that plane: the window of a
+/// slanted surface (the road) matches without the fronto-parallel bias. Output layout as
+/// censusTransform with `reverse_pad`. gx = gy = 0 gives the descriptors of censusTransform.
+template <class D = std::uint64_t>
+void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParams& p,
+                            ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
+                            int reverse_pad = 0);
 
 /// @brief The census matching cost (see the file comment).
 class CensusCost {
@@ -94,6 +118,18 @@ class CensusCost {
     params_ = p;
   }
   int maxCost() const noexcept { return params_.bits(); }
+
+  /// @brief Windows of the right image sheared by a disparity gradient field (gx, gy), one
+  /// value per right pixel (shearedCensusTransform): the cost of a plane with that gradient
+  /// (e.g. the road; pipeline/ground_plane.hpp). Empty views switch it off (the default). The
+  /// views must outlive the next prepare(), whose images must have their size.
+  void setRightShear(ImageView<const float> gx, ImageView<const float> gy) {
+    require(gx.empty() == gy.empty(), "CensusCost::setRightShear: give both gx and gy or none");
+    if (!gx.empty()) requireSameSize(gx, gy, "CensusCost::setRightShear");
+    shear_gx_ = gx;
+    shear_gy_ = gy;
+  }
+  bool sheared() const noexcept { return !shear_gx_.empty(); }
 
   /// Census descriptors of both images (the right ones stored reversed and padded so that the
   /// cost row is a contiguous scan). Throws InvalidArgument for empty or mismatched images.
@@ -144,15 +180,21 @@ class CensusCost {
     width_ = left.width();
     height_ = left.height();
     narrow_ = params_.bits() <= 32;
+    if (sheared())
+      requireSameSize(right, shear_gx_, "CensusCost::prepare (right image and shear field)");
     auto work = [&](int i) {
       if (narrow_) {
         if (i == 0)
           censusTransform(left, params_, left32_, padded_[0]);
+        else if (sheared())
+          shearedCensusTransform(right, params_, shear_gx_, shear_gy_, right32_, kPad);
         else
           censusTransform(right, params_, right32_, padded_[1], kPad);
       } else {
         if (i == 0)
           censusTransform(left, params_, left_desc_, padded_[0]);
+        else if (sheared())
+          shearedCensusTransform(right, params_, shear_gx_, shear_gy_, right_rev_, kPad);
         else
           censusTransform(right, params_, right_rev_, padded_[1], kPad);
       }
@@ -171,6 +213,7 @@ class CensusCost {
   Image<std::uint32_t> left32_, right32_;       // of at most 32 bits (half the memory and work)
   bool narrow_ = false;
   Image<std::uint8_t> padded_[2];
+  ImageView<const float> shear_gx_, shear_gy_;
 
   template <Isa I>
   void costRow32(int y, const CostRowLayout& layout, cost_type* out) const;
@@ -191,7 +234,7 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
   require(reverse_pad >= 0, "censusTransform: reverse_pad must be >= 0, got ", reverse_pad);
   p.validate();
   const int w = img.width(), h = img.height();
-  const int rx = p.window_width / 2, ry = p.window_height / 2;
+  const int rx = (p.extentX() - 1) / 2, ry = (p.extentY() - 1) / 2;
   // Replicated border of rx columns and ry rows.
   padded.resize(w + 2 * rx, h + 2 * ry);
   for (int y = 0; y < h + 2 * ry; ++y) {
@@ -205,8 +248,8 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
   // each paired with its mirror image).
   int ox[64], oy[64];
   int n = 0;
-  for (int dy = -ry; dy <= ry; ++dy)
-    for (int dx = -rx; dx <= rx; ++dx) {
+  for (int dy = -ry; dy <= ry; dy += p.step_y)
+    for (int dx = -rx; dx <= rx; dx += p.step_x) {
       const bool before_centre = dy < 0 || (dy == 0 && dx < 0);
       if ((dx == 0 && dy == 0 && p.mode != CensusMode::Mean) ||
           (p.mode == CensusMode::CenterSymmetric && !before_centre))
@@ -230,12 +273,12 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
       alignas(64) std::uint8_t mean[kBlock];
       if (mode == CensusMode::Mean) {
         alignas(64) std::uint32_t sum[kBlock] = {};
-        for (int dy = -ry; dy <= ry; ++dy) {
+        for (int dy = -ry; dy <= ry; dy += p.step_y) {
           const std::uint8_t* a = pad.row(y + ry + dy) + xb;
-          for (int dx = 0; dx < 2 * rx + 1; ++dx)
+          for (int dx = 0; dx < 2 * rx + 1; dx += p.step_x)
             for (int x = 0; x < nb; ++x) sum[x] += a[x + dx];
         }
-        const std::uint32_t cnt = std::uint32_t((2 * rx + 1) * (2 * ry + 1));
+        const std::uint32_t cnt = std::uint32_t(p.window_width * p.window_height);
         for (int x = 0; x < nb; ++x) mean[x] = std::uint8_t((sum[x] + cnt / 2) / cnt);
       }
       std::fill(acc, acc + nb, std::uint64_t(0));
@@ -268,6 +311,84 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
         D* o = orow + reverse_pad + (w - 1 - xb);
         for (int x = 0; x < nb; ++x) o[-x] = D(acc[x]);
       }
+    }
+    if (reverse_pad > 0) {
+      D* o = orow + reverse_pad;
+      for (int j = -reverse_pad; j < 0; ++j) o[j] = o[0];
+      for (int j = w; j < w + reverse_pad; ++j) o[j] = o[w - 1];
+    }
+  }
+}
+
+template <class D>
+void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParams& p,
+                            ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
+                            int reverse_pad) {
+  static_assert(std::is_same_v<D, std::uint64_t> || std::is_same_v<D, std::uint32_t>,
+                "shearedCensusTransform: descriptors are uint64 or uint32");
+  require(sizeof(D) == 8 || p.bits() <= 32, "shearedCensusTransform: ", p.bits(),
+          " descriptor bits do not fit 32-bit descriptors");
+  requireNonEmpty(img, "shearedCensusTransform");
+  requireSameSize(img, gx, "shearedCensusTransform (image and gx)");
+  requireSameSize(img, gy, "shearedCensusTransform (image and gy)");
+  require(reverse_pad >= 0, "shearedCensusTransform: reverse_pad must be >= 0, got ", reverse_pad);
+  p.validate();
+  const int w = img.width(), h = img.height();
+  const int rx = (p.extentX() - 1) / 2, ry = (p.extentY() - 1) / 2;
+  // Offsets in the order of censusTransform; CenterSymmetric pairs o with -o.
+  int ox[64], oy[64];
+  int n = 0;
+  for (int dy = -ry; dy <= ry; dy += p.step_y)
+    for (int dx = -rx; dx <= rx; dx += p.step_x) {
+      const bool before_centre = dy < 0 || (dy == 0 && dx < 0);
+      if ((dx == 0 && dy == 0 && p.mode != CensusMode::Mean) ||
+          (p.mode == CensusMode::CenterSymmetric && !before_centre))
+        continue;
+      ox[n] = dx;
+      oy[n] = dy;
+      ++n;
+    }
+  // Linear interpolation along the row (rows are whole), 8 fractional bits: value * 256;
+  // borders replicated.
+  auto sample = [&](float xs, int yi) -> std::int32_t {
+    const std::uint8_t* row = img.row(std::clamp(yi, 0, h - 1));
+    const float xc = std::clamp(xs, 0.f, float(w - 1));
+    const int x0 = int(xc);
+    const int x1 = std::min(x0 + 1, w - 1);
+    const int a = int((xc - float(x0)) * 256.f + 0.5f);
+    return (std::int32_t(row[x0]) * (256 - a) + std::int32_t(row[x1]) * a);
+  };
+  out.resize(w + 2 * reverse_pad, h);
+  const CensusMode mode = p.mode;
+  std::int32_t va[64], vb[64];
+  for (int y = 0; y < h; ++y) {
+    const float* grow_x = gx.row(y);
+    const float* grow_y = gy.row(y);
+    D* orow = out.row(y);
+    for (int x = 0; x < w; ++x) {
+      const float sx = 1.f - grow_x[x], sy = grow_y[x];
+      std::uint64_t acc = 0;
+      for (int i = 0; i < n; ++i) {
+        va[i] = sample(float(x) + float(ox[i]) * sx - float(oy[i]) * sy, y + oy[i]);
+        if (mode == CensusMode::CenterSymmetric)
+          vb[i] = sample(float(x) - float(ox[i]) * sx + float(oy[i]) * sy, y - oy[i]);
+      }
+      if (mode == CensusMode::Mean) {
+        std::int64_t sum = 0;
+        for (int i = 0; i < n; ++i) sum += va[i];
+        // The rounded mean of censusTransform (grey values): compare 256 a < 256 m.
+        const std::int64_t m = ((sum + 128) / 256 + n / 2) / n;
+        for (int i = 0; i < n; ++i) acc = (acc << 1) | (std::int64_t(va[i]) < 256 * m ? 1u : 0u);
+      } else if (mode == CensusMode::Full) {
+        const std::int32_t c = std::int32_t(img(x, y)) * 256;
+        for (int i = 0; i < n; ++i) acc = (acc << 1) | (va[i] < c ? 1u : 0u);
+      } else {
+        for (int i = 0; i < n; ++i) acc = (acc << 1) | (va[i] < vb[i] ? 1u : 0u);
+      }
+      if (reverse_pad == 0)
+        orow[x] = D(acc);
+      else
+        orow[reverse_pad + (w - 1 - x)] = D(acc);
     }
     if (reverse_pad > 0) {
       D* o = orow + reverse_pad;

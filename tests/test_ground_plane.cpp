@@ -1,0 +1,101 @@
+// The road disparity field (pipeline/ground_plane.hpp): the closed form of a level pinhole
+// pair, the renderer's exact ground truth of the road for the cylindrical rectification of the
+// paper's rig, the gradient, and the errors.
+#include <cmath>
+#include <limits>
+
+#include "f6d/camera/rectified_stereo.hpp"
+#include "f6d/camera/stereo_rig.hpp"
+#include "f6d/pipeline/ground_plane.hpp"
+#include "f6d/pipeline/synthetic_eval.hpp"
+#include "f6d/rectify/rectification.hpp"
+#include "f6d/sim/rig.hpp"
+#include "f6d/sim/scenes.hpp"
+#include "test_support.hpp"
+
+using namespace f6d;
+
+TEST_CASE("Road disparity of a level pinhole pair: d = fu b (v - cv) / (fv h)",
+          "[pipeline][ground]") {
+  const double fu = 400, fv = 380, cu = 159.5, cv = 99.5, b = 0.3, h = 1.2;
+  const PinholeStereo<double> g(fu, fv, cu, cv, b);
+  const Eigen::Isometry3d T = vehicleFromCamera<double>(h);
+  GroundDisparity out;
+  groundDisparity(g, T, Size{320, 200}, GroundPlane(), 1e4, out);
+  REQUIRE(out.disparity.width() == 320);
+  long road = 0;
+  for (int v = 0; v < 200; ++v)
+    for (int u = 0; u < 320; ++u) {
+      const double expected = fu * b * (v - cv) / (fv * h);
+      if (v <= cv) {
+        // At or above the horizon: no road, no gradient.
+        REQUIRE(!std::isfinite(out.disparity(u, v)));
+        REQUIRE(out.gx(u, v) == 0.f);
+        REQUIRE(out.gy(u, v) == 0.f);
+        continue;
+      }
+      ++road;
+      F6D_CHECK_NEAR(out.disparity(u, v), expected, 1e-4);
+      F6D_CHECK_NEAR(out.gx(u, v), 0.0, 1e-4);
+      F6D_CHECK_NEAR(out.gy(u, v), fu * b / (fv * h), 1e-4);
+    }
+  CHECK(road == 100 * 320);
+  // max_range: road farther than 20 m is left out (d < fu b / 20 = 6 px).
+  groundDisparity(g, T, Size{320, 200}, GroundPlane(), 20.0, out);
+  for (int v = 100; v < 200; ++v) {
+    const double range = h / ((v - cv) / fv) * std::sqrt(1.0 + std::pow((v - cv) / fv, 2));
+    CHECK(std::isfinite(out.disparity(cu, v)) == (range <= 20.0));
+  }
+}
+
+TEST_CASE("Road disparity of the paper's rig, cylindrical: the renderer's ground truth",
+          "[pipeline][ground]") {
+  // The paper's rig (pitched 3 degrees, 1.25 m) at quarter resolution, rectified to 407 x 100.
+  sim::DefaultRigOptions ro;
+  ro.scale = 0.25;
+  const auto rig = sim::defaultRig(ro);
+  RectificationOptions o;
+  o.size = {407, 100};
+  const RectificationMap<Equidistant<double>, Cylindrical<double>> rect(rig, o);
+  GroundDisparity road;
+  groundDisparity(rect.geometry(), rect.T_vehicle_rect(), rect.size(), GroundPlane(), 1e4, road);
+  const auto scene = sim::intersectionScene();
+  sim::FrameSpec spec;  // t = 0: the vehicle frame is the world frame
+  SyntheticGroundTruth<Cylindrical<double>> gt(rig, rect.camera(), rect.size());
+  gt.render(scene.scene, spec);
+  long n = 0;
+  double worst = 0.0;
+  for (int v = 0; v < 100; ++v)
+    for (int u = 0; u < 407; ++u) {
+      if (gt.objectId()(u, v) != sim::kGroundId || !std::isfinite(gt.disparity()(u, v))) continue;
+      REQUIRE(std::isfinite(road.disparity(u, v)));
+      worst = std::max(worst, std::abs(double(road.disparity(u, v)) - gt.disparity()(u, v)));
+      ++n;
+    }
+  INFO("road pixels " << n << ", largest |d_road - d_gt| " << worst << " px");
+  CHECK(n > 10000);
+  CHECK(worst <= 1e-3);
+  // The gradient predicts the neighbours to second order (the road's disparity is smooth).
+  for (int v = 60; v < 99; v += 7)
+    for (int u = 10; u < 397; u += 13) {
+      const float d0 = road.disparity(u, v);
+      REQUIRE(std::isfinite(d0));
+      F6D_CHECK_NEAR(road.disparity(u + 1, v), d0 + road.gx(u, v), 0.01);
+      F6D_CHECK_NEAR(road.disparity(u, v + 1), d0 + road.gy(u, v), 0.01);
+    }
+}
+
+TEST_CASE("Road disparity: bad input is refused with a message", "[pipeline][ground]") {
+  const PinholeStereo<double> g(400, 400, 160, 100, 0.3);
+  const Eigen::Isometry3d T = vehicleFromCamera<double>(1.2);
+  GroundDisparity out;
+  GroundPlane zero;
+  zero.normal.setZero();
+  CHECK_THROWS_WITH(groundDisparity(g, T, Size{32, 20}, zero, 100.0, out),
+                    Catch::Contains("normal must be non-zero"));
+  CHECK_THROWS_WITH(groundDisparity(g, T, Size{32, 20}, GroundPlane(), 0.0, out),
+                    Catch::Contains("max_range must be positive"));
+  CHECK_THROWS_WITH(groundDisparity(g, T, Size{0, 20}, GroundPlane(), 100.0, out),
+                    Catch::Contains("empty size"));
+  CHECK_THROWS_AS(groundDisparity(g, T, Size{32, 20}, zero, 100.0, out), InvalidArgument);
+}
