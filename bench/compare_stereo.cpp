@@ -133,7 +133,8 @@ DisparityImage opencvFilled(const cv::Mat& l, const cv::Mat& r, int mode, bool f
 }
 
 /// The cost of f6d's "accurate" preset: census 9x7 + gradient, cross-based aggregation with
-/// small supports (L1 9, L2 5, tau1 20, tau2 6, 2 iterations; docs/stereo.md).
+/// CrossAggregationParams::accuratePreset() (L1 17, L2 9, tau1 12, tau2 4, 2 iterations,
+/// vertical arms below 5 pixels; docs/stereo.md).
 using AccurateCost = CrossAggregatedCost<CensusGradientCost>;
 CrossAggregationParams accurateAggregation() {
   return CrossAggregationParams::accuratePreset();
@@ -387,7 +388,7 @@ int main(int argc, char** argv) {
       rows.push_back(vote);
       rows.push_back(census);
       rows.push_back(mi);
-      Row best_cv;
+      Row best_cv, hh4;
       for (int mode : {cv::StereoSGBM::MODE_SGBM, cv::StereoSGBM::MODE_HH,
                        cv::StereoSGBM::MODE_SGBM_3WAY, cv::StereoSGBM::MODE_HH4}) {
         Row r{std::string("OpenCV ") + modeName(mode) + " bs1, filled by f6d", {}, {}};
@@ -398,6 +399,7 @@ int main(int argc, char** argv) {
           r.all.push_back(sc.all.bad1);
         }
         if (best_cv.nonocc.empty() || r.avg() < best_cv.avg()) best_cv = r;
+        if (mode == cv::StereoSGBM::MODE_HH4) hh4 = r;
         rows.push_back(r);
       }
       printTable(rows);
@@ -413,8 +415,18 @@ int main(int argc, char** argv) {
           "lower on %d of 6 scenes\n",
           best_cv.method.c_str(), 100 * ours.avg(), 100 * best_cv.avg(), ours.avg() / best_cv.avg(),
           better);
+      // Issue 3's reference is MODE_HH4 (its best mode where the issue was measured).
+      int better_hh4 = 0;
+      for (std::size_t i = 0; i < ours.nonocc.size(); ++i)
+        better_hh4 += ours.nonocc[i] < hh4.nonocc[i];
+      std::printf(
+          "  f6d accurate vs OpenCV MODE_HH4: average %.2f %% vs %.2f %% (ratio %.2f), lower on "
+          "%d of 6 scenes\n",
+          100 * ours.avg(), 100 * hh4.avg(), ours.avg() / hh4.avg(), better_hh4);
       js << ",\"accuracy\":{\"rows\":" << jsonRows(rows) << ",\"best_opencv\":\"" << best_cv.method
-         << "\",\"ratio\":" << ours.avg() / best_cv.avg() << ",\"scenes_better\":" << better << "}";
+         << "\",\"ratio\":" << ours.avg() / best_cv.avg() << ",\"scenes_better\":" << better
+         << ",\"ratio_hh4\":" << ours.avg() / hh4.avg() << ",\"scenes_better_hh4\":" << better_hh4
+         << "}";
     }
 
     // ---------------------------------------------------------------- (b) radiometric

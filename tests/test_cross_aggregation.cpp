@@ -98,11 +98,12 @@ struct TestLayout {
 int refArm(const Image<std::uint8_t>& img, int x, int y, int dx, int dy,
            const CrossAggregationParams& p) {
   const int v = img(x, y);
+  const int l1 = dy != 0 && p.vertical_l1 > 0 ? p.vertical_l1 : p.l1;
   int len = 0;
   while (true) {
     const int s = len + 1;
     const int qx = x + s * dx, qy = y + s * dy;
-    if (s >= p.l1 || qx < 0 || qy < 0 || qx >= img.width() || qy >= img.height()) break;
+    if (s >= l1 || qx < 0 || qy < 0 || qx >= img.width() || qy >= img.height()) break;
     const int q = img(qx, qy), prev = img(qx - dx, qy - dy);
     if (std::abs(q - v) >= p.tau1 || std::abs(q - prev) >= p.tau1) break;
     if (s > p.l2 && std::abs(q - v) >= p.tau2) break;
@@ -258,6 +259,17 @@ TEST_CASE("cross aggregation equals the brute-force support enumeration (uint8 c
   checkAgainstReference([] { return CensusCost(); }, 30, 12, 0, 8, p, 13);
 }
 
+TEST_CASE("cross aggregation with shorter vertical arms equals the brute-force enumeration") {
+  CrossAggregationParams p = CrossAggregationParams::accuratePreset();  // 17 across, 5 up/down
+  REQUIRE(p.vertical_l1 == 5);
+  checkAgainstReference([] { return CensusGradientCost(); }, 47, 23, -3, 21, p, 14);
+  p.l1 = 8;
+  p.l2 = 4;
+  p.vertical_l1 = 2;
+  p.iterations = 3;
+  checkAgainstReference([] { return CensusCost(); }, 33, 15, 0, 12, p, 15);
+}
+
 TEST_CASE("cross aggregation equals the brute-force enumeration with Mei's parameters") {
   // L1 34 is larger than the image: arms end at edges and the image border.
   checkAgainstReference([] { return CensusGradientCost(); }, 36, 20, 0, 10,
@@ -315,6 +327,8 @@ TEST_CASE("cross aggregation: bad input throws InvalidArgument") {
   bad([](CrossAggregationParams& p) { p.l1 = 65; });
   bad([](CrossAggregationParams& p) { p.l2 = 0; });
   bad([](CrossAggregationParams& p) { p.l2 = p.l1 + 1; });
+  bad([](CrossAggregationParams& p) { p.vertical_l1 = 1; });
+  bad([](CrossAggregationParams& p) { p.vertical_l1 = p.l1 + 1; });
   bad([](CrossAggregationParams& p) { p.tau1 = 0; });
   bad([](CrossAggregationParams& p) { p.tau1 = 256; });
   bad([](CrossAggregationParams& p) { p.tau2 = 0; });
@@ -471,14 +485,20 @@ TEST_CASE("region voting equals the written-out reference") {
 TEST_CASE("region voting fills unmatched pixels mostly correctly (rendered box pair)") {
   const test::StereoScene s = noisyBoxScene(5, 19);
   SgmParams sp;  // no hole filling: unmatched pixels stay invalid
+  // Supports of 9 pixels, limits 20 / 6 grey levels, 2 iterations.
+  CrossAggregationParams support;
+  support.l1 = 9;
+  support.l2 = 5;
+  support.tau1 = 20;
+  support.tau2 = 6;
+  support.iterations = 2;
   SemiGlobalMatcher<CrossAggregatedCost<CensusGradientCost>, 8> sgm(
-      sp, CrossAggregatedCost<CensusGradientCost>(CrossAggregationParams::accuratePreset()));
+      sp, CrossAggregatedCost<CensusGradientCost>(support));
   DisparityImage d;
   sgm.compute(s.left, s.right, 0, 24, d);
   DisparityImage v = d;
   RegionVotingWorkspace ws;
-  const long filled =
-      regionVoting(v, s.left, CrossAggregationParams::accuratePreset(), RegionVotingParams(), ws);
+  const long filled = regionVoting(v, s.left, support, RegionVotingParams(), ws);
   long good = 0, filled_nonocc = 0, n = 0, bad_before = 0, bad_after = 0;
   for (int y = 0; y < d.height(); ++y)
     for (int x = 24; x < d.width(); ++x) {
@@ -500,4 +520,38 @@ TEST_CASE("region voting fills unmatched pixels mostly correctly (rendered box p
   CHECK(filled > 0);
   CHECK(2 * good > filled_nonocc);  // most of them correct (17 of 28 when written)
   CHECK(bad_after < bad_before);
+}
+
+TEST_CASE("SgmParams::region_voting is regionVoting after the matcher, before hole filling") {
+  const test::StereoScene s = noisyBoxScene(5, 19);
+  using Cost = CrossAggregatedCost<CensusGradientCost>;
+  SgmParams plain;
+  plain.median = true;
+  SemiGlobalMatcher<Cost, 8> a(plain, Cost(CrossAggregationParams::accuratePreset()));
+  DisparityImage expected;
+  a.compute(s.left, s.right, 0, 24, expected);
+  RegionVotingWorkspace ws;
+  regionVoting(expected, s.left, CrossAggregationParams::accuratePreset(), RegionVotingParams(),
+               ws);
+  SgmParams voting = plain;
+  voting.region_voting = true;
+  SemiGlobalMatcher<Cost, 8> b(voting, Cost(CrossAggregationParams::accuratePreset()));
+  DisparityImage got;
+  b.compute(s.left, s.right, 0, 24, got);
+  REQUIRE(got.width() == expected.width());
+  long differ = 0;
+  for (int y = 0; y < got.height(); ++y)
+    for (int x = 0; x < got.width(); ++x) differ += got.raw(x, y) != expected.raw(x, y);
+  CHECK(differ == 0);
+  DisparityImage before;
+  a.compute(s.left, s.right, 0, 24, before);
+  CHECK(got.countValid() > before.countValid());  // voting filled some
+  // With hole filling too, every pixel has a disparity.
+  voting.fill_holes = true;
+  SemiGlobalMatcher<Cost, 8> c(voting, Cost(CrossAggregationParams::accuratePreset()));
+  c.compute(s.left, s.right, 0, 24, got);
+  CHECK(got.countValid() == std::size_t(got.width()) * std::size_t(got.height()));
+  // Bad voting parameters are refused when voting is on.
+  voting.voting.min_share = 100;
+  CHECK_THROWS_AS(voting.validate(), InvalidArgument);
 }

@@ -90,9 +90,13 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
                            Later options override the preset.
   --cost NAME              census (default), census-cs (center-symmetric), census-mean,
                            census+gradient, census+gradient+xagg (cross-based aggregation,
-                           L1 9, L2 5, 2 iterations), mi (hierarchical mutual information),
+                           L1 17, L2 9, vertical 5, 2 iterations), mi (hierarchical mutual information),
                            census+mi
   --window WxH             census window (default 9x7; at most 64 bits)
+  --xagg L1,L2,T1,T2,IT[,VL1]
+                           cross-based aggregation supports of census+gradient+xagg (default
+                           17,9,12,4,2,5: arms up to L1, stricter limit T2 beyond L2; IT passes;
+                           VL1: shorter vertical arms)
   --census-step XxY        spacing of the census samples in pixels (default 1x1; sparse census)
   --paths 4|8|16           aggregation paths (default 8)
   --dmin N, --dmax N       disparity range [dmin, dmax) (default 0, 64)
@@ -105,6 +109,8 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
   --median                 3x3 median of the valid pixels
   --fill                   fill holes (Hirschmueller 2008): every pixel gets a disparity
   --no-fill                leave them unmatched (after a preset that fills)
+  --voting                 region voting (Mei 2011) over the --xagg supports before filling
+  --no-voting              no region voting (the default)
   --subpixel M             parabola (default), equiangular, none
   --threads N              threads (default: all)
   --right-out PATH         also write the right disparity (integer, PFM; sgm only)
@@ -121,6 +127,7 @@ struct Options {
   int step_x = 1, step_y = 1;
   bool quiet = false;
   SgmParams sgm;
+  CrossAggregationParams xagg = CrossAggregationParams::accuratePreset();
   bool p1_set = false, p2_set = false, dmax_set = false, dmin_set = false;
   HierarchicalZssdParams zssd;
   // Rig mode.
@@ -236,6 +243,19 @@ Options parse(int argc, char** argv) {
       if (std::sscanf(v.c_str(), "%dx%d", &o.step_x, &o.step_y) != 2 || o.step_x < 1 ||
           o.step_y < 1)
         usageError("--census-step: expected XxY with X, Y >= 1, got '" + v + "'");
+    } else if (a == "--xagg") {
+      const std::string v = value();
+      CrossAggregationParams& x = o.xagg;
+      x.vertical_l1 = 0;
+      const int got = std::sscanf(v.c_str(), "%d,%d,%d,%d,%d,%d", &x.l1, &x.l2, &x.tau1, &x.tau2,
+                                  &x.iterations, &x.vertical_l1);
+      if (got != 5 && got != 6)
+        usageError("--xagg: expected L1,L2,TAU1,TAU2,ITERATIONS[,VERTICAL_L1], got '" + v + "'");
+      try {
+        x.validate();
+      } catch (const Error& e) {
+        usageError(std::string("--xagg: ") + e.what());
+      }
     } else if (a == "--paths") {
       o.paths = toInt("--paths", value());
       if (o.paths != 4 && o.paths != 8 && o.paths != 16) usageError("--paths: 4, 8 or 16");
@@ -267,6 +287,10 @@ Options parse(int argc, char** argv) {
       o.sgm.fill_holes = true;
     } else if (a == "--no-fill") {
       o.sgm.fill_holes = false;
+    } else if (a == "--voting") {
+      o.sgm.region_voting = true;
+    } else if (a == "--no-voting") {
+      o.sgm.region_voting = false;
     } else if (a == "--subpixel") {
       const std::string m = value();
       if (m == "parabola")
@@ -364,6 +388,7 @@ Options parse(int argc, char** argv) {
   }
   if (o.matcher == "zssd" && !o.right_out.empty())
     usageError("--right-out: only with --matcher sgm");
+  o.sgm.voting_support = o.xagg;
   return o;
 }
 
@@ -447,10 +472,7 @@ void runRectified(const Options& o, const Image<std::uint8_t>& l, const Image<st
   } else if (o.cost == "census+gradient+xagg") {
     CensusGradientParams gp;
     gp.census = censusParams(o);
-    runPaths(o, l, r,
-             CrossAggregatedCost<CensusGradientCost>(CrossAggregationParams::accuratePreset(),
-                                                     CensusGradientCost(gp)),
-             out);
+    runPaths(o, l, r, CrossAggregatedCost<CensusGradientCost>(o.xagg, CensusGradientCost(gp)), out);
   } else {
     Options o2 = o;
     if (!o.p1_set) o2.sgm.p1 = MutualInformationCost::kDefaultP1;
@@ -565,8 +587,7 @@ void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Image<std::ui
   } else if (o.cost == "census+gradient+xagg") {
     CensusGradientParams gp;
     gp.census = censusParams(o);
-    sgm(CrossAggregatedCost<CensusGradientCost>(CrossAggregationParams::accuratePreset(),
-                                                CensusGradientCost(gp)));
+    sgm(CrossAggregatedCost<CensusGradientCost>(o.xagg, CensusGradientCost(gp)));
   } else {
     sgm(CensusCost(censusParams(o)));
   }

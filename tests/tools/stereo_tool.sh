@@ -73,7 +73,7 @@ middlebury)
   [ "${n:-0}" -gt 100000 ] || fail "venus.ply has ${n:-no} vertices"
   "$bin/f6d-eval-stereo" venus.pfm --middlebury "$mb" --json >eval.txt || fail "f6d-eval-stereo"
   tail -n 1 eval.txt
-  # bad-1 on non-occluded pixels against the ground truth (docs/stereo.md: 1.15 % with the
+  # bad-1 on non-occluded pixels against the ground truth (docs/stereo.md: 0.69 % with the
   # accurate preset).
   bad=$(tail -n 1 eval.txt | sed -n 's/.*"nonocc":{[^}]*"bad1":\([0-9.eE+-]*\).*/\1/p')
   [ -n "$bad" ] || fail "no nonocc bad1 in the JSON"

@@ -90,6 +90,12 @@ struct SgmParams {
   /// one, tolerance lr_max_diff), again after speckle removal, and after hole filling.
   bool median = false;
   bool fill_holes = false;  ///< Hirschmueller's hole filling (every pixel gets a disparity)
+  /// Mei et al. 2011's iterative region voting (postprocess.hpp: regionVoting over the cross
+  /// supports `voting_support` of the left image) for the pixels left without disparity,
+  /// after the median and before hole filling.
+  bool region_voting = false;
+  RegionVotingParams voting;
+  CrossAggregationParams voting_support = CrossAggregationParams::accuratePreset();
 
   /// Throws InvalidArgument naming the offending parameter.
   void validate() const {
@@ -103,6 +109,10 @@ struct SgmParams {
             "SgmParams: lr_max_diff must be finite and <= 1000, got ", lr_max_diff);
     require(speckle_size >= 0, "SgmParams: speckle_size must be >= 0, got ", speckle_size);
     require(speckle_diff >= 0, "SgmParams: speckle_diff must be >= 0, got ", speckle_diff);
+    if (region_voting) {
+      voting.validate();
+      voting_support.validate();
+    }
   }
 };
 
@@ -216,7 +226,7 @@ class SemiGlobalMatcher {
 
   /// Bytes of working memory held now (matcher and cost policy, excluding inputs/outputs).
   std::size_t workspaceBytes() const {
-    std::size_t b = volume_.bytes() + post_.bytes();
+    std::size_t b = volume_.bytes() + post_.bytes() + voting_ws_.bytes();
     for (const auto& p : passes_)
       b += p.paths.bytes() + p.mins.bytes() + p.cost.bytes() + p.srow.bytes() + p.rc.bytes() +
            p.rd.bytes() + p.dint.bytes() + p.sbest.bytes();
@@ -434,6 +444,8 @@ class SemiGlobalMatcher {
       removeSpeckles(disparity, params_.speckle_size, params_.speckle_diff, post_, team_.get(),
                      threads);
     if (final && params_.median) medianFilter3x3(disparity, post_);
+    if (final && params_.region_voting)
+      regionVoting(disparity, left_, params_.voting_support, params_.voting, voting_ws_);
     if (final && params_.fill_holes) {
       fillHoles(disparity, &right_disp_, HoleFillParams(), post_);
       if (params_.median) medianFilter3x3(disparity, post_);  // smooths the filled values
@@ -760,6 +772,7 @@ class SemiGlobalMatcher {
   DisparityImage* out_ = nullptr;
   DisparityImage right_disp_;
   PostprocessWorkspace post_;
+  RegionVotingWorkspace voting_ws_;
   std::unique_ptr<detail::ThreadTeam> team_;
   // Hierarchical costs: image pyramids, per-level disparities and ranges.
   std::vector<Image<std::uint8_t>> pyr_left_, pyr_right_;

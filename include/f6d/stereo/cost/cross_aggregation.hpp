@@ -74,25 +74,33 @@
 namespace f6d::stereo {
 
 /// Parameters of CrossAggregatedCost; defaults: Mei et al. 2011 (Section 4, at Middlebury
-/// resolution). f6d's `accurate` preset uses smaller supports (accuratePreset(): L1 9, L2 5,
-/// 2 iterations; long
-/// arms and many iterations assume fronto-parallel surfaces and fail on slanted ones such as
-/// the road of the rendered fisheye set; docs/stereo.md, "Choice of parameters").
+/// resolution). f6d's `accurate` preset (accuratePreset()) uses arms of at most 17 pixels
+/// across and 5 up and down, with stricter intensity limits: long vertical arms and many
+/// iterations assume fronto-parallel surfaces and fail on surfaces slanted in v, such as the
+/// road (docs/stereo.md, "Choice of parameters").
 struct CrossAggregationParams {
   int l1 = 34;         ///< L1: arm pixels at distance s < L1, 2..64
   int l2 = 17;         ///< L2: beyond it the stricter tau2 applies, 1..L1
   int tau1 = 20;       ///< intensity limit of the arms (grey levels), 1..255
   int tau2 = 6;        ///< intensity limit beyond L2, 1..tau1
   int iterations = 4;  ///< aggregation iterations (H-V, V-H, H-V, ...), 0..16 (0: Base)
+  /// Longest vertical arm (pixels at distance s < vertical_l1), 2..l1; 0: l1. Shorter
+  /// vertical arms keep the support off the disparity gradient of surfaces slanted in v
+  /// (the road: its disparity grows down the image, constant along rows).
+  int vertical_l1 = 0;
 
-  /// The supports of f6d's `accurate` preset: L1 9, L2 5, tau1 20, tau2 6, 2 iterations.
+  /// The supports of f6d's `accurate` preset: L1 17, L2 9, tau1 12, tau2 4, 2 iterations,
+  /// vertical arms below 5 pixels. Chosen jointly on Middlebury v2 and on the two rendered
+  /// intersection sets (fisheye-rectified and rendered through the virtual rig), where it
+  /// beats the former L1 9, L2 5, tau1 20, tau2 6 on all three (docs/stereo.md).
   static CrossAggregationParams accuratePreset() {
     CrossAggregationParams p;
-    p.l1 = 9;
-    p.l2 = 5;
-    p.tau1 = 20;
-    p.tau2 = 6;
+    p.l1 = 17;
+    p.l2 = 9;
+    p.tau1 = 12;
+    p.tau2 = 4;
     p.iterations = 2;
+    p.vertical_l1 = 5;
     return p;
   }
 
@@ -107,6 +115,9 @@ struct CrossAggregationParams {
             "], got ", tau2);
     require(iterations >= 0 && iterations <= 16,
             "CrossAggregationParams: iterations must be in [0, 16], got ", iterations);
+    require(vertical_l1 == 0 || (vertical_l1 >= 2 && vertical_l1 <= l1),
+            "CrossAggregationParams: vertical_l1 must be 0 or in [2, l1 = ", l1, "], got ",
+            vertical_l1);
   }
 };
 
@@ -119,8 +130,9 @@ inline void crossArms(ImageView<const std::uint8_t> img, const CrossAggregationP
   const int w = img.width(), h = img.height();
   const std::size_t plane = std::size_t(w) * std::size_t(h);
   const std::ptrdiff_t stride = img.stride();
-  auto arm = [&](const std::uint8_t* c, std::ptrdiff_t step, int room) {
-    const int v = *c, lim = std::min(room, p.l1 - 1);
+  const int l1v = p.vertical_l1 > 0 ? p.vertical_l1 : p.l1;
+  auto arm = [&](const std::uint8_t* c, std::ptrdiff_t step, int room, int l1) {
+    const int v = *c, lim = std::min(room, l1 - 1);
     int s = 1;
     for (; s <= lim; ++s) {
       const int q = c[step * s], prev = c[step * (s - 1)];
@@ -133,10 +145,10 @@ inline void crossArms(ImageView<const std::uint8_t> img, const CrossAggregationP
     const std::uint8_t* row = img.row(y);
     const std::size_t o = std::size_t(y) * std::size_t(w);
     for (int x = 0; x < w; ++x) {
-      arms[o + std::size_t(x)] = arm(row + x, -1, x);
-      arms[plane + o + std::size_t(x)] = arm(row + x, 1, w - 1 - x);
-      arms[2 * plane + o + std::size_t(x)] = arm(row + x, -stride, y);
-      arms[3 * plane + o + std::size_t(x)] = arm(row + x, stride, h - 1 - y);
+      arms[o + std::size_t(x)] = arm(row + x, -1, x, p.l1);
+      arms[plane + o + std::size_t(x)] = arm(row + x, 1, w - 1 - x, p.l1);
+      arms[2 * plane + o + std::size_t(x)] = arm(row + x, -stride, y, l1v);
+      arms[3 * plane + o + std::size_t(x)] = arm(row + x, stride, h - 1 - y, l1v);
     }
   }
 }
