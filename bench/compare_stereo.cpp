@@ -41,6 +41,7 @@
 #include "bench_info.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/io/image_io.hpp"
+#include "f6d/pipeline/presets.hpp"
 #include "f6d/sim/renderer.hpp"
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scenes.hpp"
@@ -140,19 +141,10 @@ CrossAggregationParams accurateAggregation() {
   return CrossAggregationParams::accuratePreset();
 }
 
-/// f6d's "accurate" preset (docs/stereo.md, f6d-stereo --preset accurate): these SGM
-/// parameters, 16 paths, AccurateCost.
+/// f6d's "accurate" preset (docs/stereo.md, f6d-stereo --preset accurate), 16 paths,
+/// AccurateCost.
 SgmParams accurateParams() {
-  SgmParams p;
-  p.p1 = 10;
-  p.p2 = 120;
-  p.p2_gradient = 20;
-  p.uniqueness = 10;
-  p.lr_max_diff = 0.5f;
-  p.speckle_size = 100;
-  p.median = true;
-  p.fill_holes = true;
-  return p;
+  return f6d::presets::accurateSgmParams();
 }
 
 struct SceneData {

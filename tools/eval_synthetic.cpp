@@ -47,6 +47,7 @@ using Camera = f6d::Equidistant<double>;
 using Virtual = f6d::Cylindrical<double>;
 
 using SgmConfig = f6d::presets::CylindricalSgm;
+using AccurateConfig = f6d::presets::CylindricalAccurateSgm;
 using ZssdConfig = f6d::presets::CylindricalZssd;
 
 const char* kUsage = R"(usage: f6d-eval-synthetic [options]
@@ -59,8 +60,10 @@ Stereo pipeline on the rendered fisheye intersection, scored against exact groun
   --fisheye-scale F   further scale of the fisheye rig only (default 1; 2: a 3256x2472
                       fisheye, f = 1000 px, into the same rectified size)
   --params NAME       matcher parameters: fisheye (default; pipeline/presets.hpp: census
-                      center-symmetric 11x11, P1 16, P2 190, median; ZSSD 9x9) or default
-                      (the matchers' own defaults: census 9x7, P1 7, P2 86; ZSSD 7x7)
+                      center-symmetric 11x11, P1 16, P2 190, median; ZSSD 9x9), default
+                      (the matchers' own defaults: census 9x7, P1 7, P2 86; ZSSD 7x7) or
+                      accurate (SGM: the accurate preset, census+gradient over cross
+                      supports, 16 paths; not real time; ZSSD as fisheye)
   --supersampling N   samples per pixel of the fisheye render, N x N (default 2)
   --min-distance M    nearest distance the disparity range covers (m, default 2.5)
   --depth-band A,B    ground-truth range interval of the depth error (m, default 25,35)
@@ -115,6 +118,7 @@ struct Options {
   double scale = 1.0;
   double fisheye_scale = 1.0;
   bool fisheye_params = true;
+  bool accurate = false;  // --params accurate: the accurate SGM (CylindricalAccurateSgm)
   int supersampling = 2;
   double min_distance = 2.5;
   double depth_min = 25.0, depth_max = 35.0;
@@ -152,8 +156,10 @@ Options parse(int argc, char** argv) {
       o.fisheye_scale = toDouble(a, value());
     } else if (a == "--params") {
       const std::string v = value();
-      if (v != "fisheye" && v != "default") usageError("--params: fisheye or default");
-      o.fisheye_params = v == "fisheye";
+      if (v != "fisheye" && v != "default" && v != "accurate")
+        usageError("--params: fisheye, default or accurate");
+      o.fisheye_params = v != "default";
+      o.accurate = v == "accurate";
     } else if (a == "--supersampling") {
       o.supersampling = int(toDouble(a, value()));
     } else if (a == "--min-distance") {
@@ -349,10 +355,19 @@ int main(int argc, char** argv) {
       zssd_params.matcher = f6d::presets::rectifiedFisheyeZssd();
     }
     sgm_params.matcher.sgm.fill_holes = o.sgm_fill;
+    auto acc_params = pipelineParams<AccurateConfig>(o, ro);
+    acc_params.matcher = f6d::presets::accurateSgm();
+    acc_params.matcher.sgm.fill_holes = o.sgm_fill;
     std::unique_ptr<f6d::StereoPipeline<SgmConfig>> sgm;
+    std::unique_ptr<f6d::StereoPipeline<AccurateConfig>> acc;
     std::unique_ptr<f6d::StereoPipeline<ZssdConfig>> zssd;
-    if (o.sgm) sgm = std::make_unique<f6d::StereoPipeline<SgmConfig>>(rect, sgm_params);
+    if (o.sgm && o.accurate)
+      acc = std::make_unique<f6d::StereoPipeline<AccurateConfig>>(rect, acc_params);
+    else if (o.sgm)
+      sgm = std::make_unique<f6d::StereoPipeline<SgmConfig>>(rect, sgm_params);
     if (o.zssd) zssd = std::make_unique<f6d::StereoPipeline<ZssdConfig>>(rect, zssd_params);
+    if (o.ground_shear && !sgm)
+      usageError("--ground-shear: needs the census SGM (--params fisheye or default)");
     const auto geometry = rect.geometry();
     f6d::GroundDisparity ground;
     if (o.ground_shear && sgm) {
@@ -360,7 +375,9 @@ int main(int argc, char** argv) {
                            ground);
       sgm->matcher().cost().setRightShear(ground.gx.view(), ground.gy.view());
     }
-    const f6d::stereo::DisparityRange& range = sgm ? sgm->disparityRange() : zssd->disparityRange();
+    const f6d::stereo::DisparityRange& range = sgm   ? sgm->disparityRange()
+                                               : acc ? acc->disparityRange()
+                                                     : zssd->disparityRange();
     std::printf(
         "f6d-eval-synthetic: fisheye %dx%d (f = %.0f px, b = %.2f m) -> cylindrical %dx%d "
         "(%.0f x %.0f deg, fu = %.1f px, fv = %.1f px); disparities per column %d..%d (min "
@@ -368,7 +385,9 @@ int main(int argc, char** argv) {
         rig.image_size.width, rig.image_size.height, rig.left.fx(), rig.baseline(), ro.size.width,
         ro.size.height, ro.hfov_deg, ro.vfov_deg, double(geometry.fu()), double(geometry.fv()),
         range.dmax(0), range.dmax(ro.size.width / 2), o.min_distance,
-        o.fisheye_params ? "fisheye" : "default",
+        o.accurate         ? "accurate"
+        : o.fisheye_params ? "fisheye"
+                           : "default",
         o.surface == Surface::kAll    ? "all"
         : o.surface == Surface::kRoad ? "road"
                                       : "objects",
@@ -385,6 +404,7 @@ int main(int argc, char** argv) {
     f6d::StereoFrameResult res;
     f6d::Image<std::uint8_t> select(rect.size());
     if (sgm) sgm->prepareResult(res);
+    if (acc) acc->prepareResult(res);
     if (zssd) zssd->prepareResult(res);
 
     for (double seed_d : o.seeds) {
@@ -434,7 +454,7 @@ int main(int argc, char** argv) {
             pipeline.process(frame.left, frame.right, res);
           }
           tm.add(res.timings);
-          if (!o.dump.empty() && std::strcmp(name, sgm ? "sgm" : "zssd") == 0) {
+          if (!o.dump.empty() && std::strcmp(name, o.sgm ? "sgm" : "zssd") == 0) {
             // The rectified pair and the scored ground truth (16-bit PNG, disparity * 16, 0: not
             // scored), for f6d-stereo and f6d-eval-stereo --gt ... --gt-scale 16.
             const std::string stem =
@@ -479,6 +499,7 @@ int main(int argc, char** argv) {
                 100 * s[1].depth.median(), s[1].depth.matched(), res.timings.total_ms);
         };
         if (sgm) run(*sgm, eval_sgm, t_sgm, "sgm");
+        if (acc) run(*acc, eval_sgm, t_sgm, "sgm");
         if (zssd) run(*zssd, eval_zssd, t_zssd, "zssd");
       }
     }
@@ -495,10 +516,12 @@ int main(int argc, char** argv) {
                        ",\"threads\":" + std::to_string(f6d::numThreads()) + ",\"fisheye_size\":[" +
                        std::to_string(rig.image_size.width) + "," +
                        std::to_string(rig.image_size.height) + "],\"params\":\"" +
-                       (o.fisheye_params ? "fisheye" : "default") + "\"" + ",\"depth_band_m\":[" +
-                       num(o.depth_min) + "," + num(o.depth_max) + "]" +
-                       ",\"seeds\":" + listJson(o.seeds) + ",\"times\":" + listJson(o.times);
-    if (sgm) {
+                       (o.accurate         ? "accurate"
+                        : o.fisheye_params ? "fisheye"
+                                           : "default") +
+                       "\"" + ",\"depth_band_m\":[" + num(o.depth_min) + "," + num(o.depth_max) +
+                       "]" + ",\"seeds\":" + listJson(o.seeds) + ",\"times\":" + listJson(o.times);
+    if (sgm || acc) {
       printBands("sgm", eval_sgm.scores());
       std::printf("      timings (mean per frame): %s\n", t_sgm.str().c_str());
       json += ",\"sgm\":{\"bands\":" + bandsJson(eval_sgm.scores()) +

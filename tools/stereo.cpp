@@ -217,15 +217,8 @@ Options parse(int argc, char** argv) {
       if (pr == "accurate") {
         o.cost = "census+gradient+xagg";
         o.paths = 16;
-        o.sgm = SgmParams();
-        o.sgm.p1 = 10;
-        o.sgm.p2 = 120;
-        o.sgm.p2_gradient = 20;
-        o.sgm.uniqueness = 10;
-        o.sgm.lr_max_diff = 0.5f;
-        o.sgm.speckle_size = 100;
-        o.sgm.median = true;
-        o.sgm.fill_holes = true;
+        o.sgm = presets::accurateSgmParams();
+        o.xagg = CrossAggregationParams::accuratePreset();
         o.p1_set = o.p2_set = true;
       } else if (pr == "fast") {
         o.cost = "census";

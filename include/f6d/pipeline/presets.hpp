@@ -20,6 +20,8 @@
 #include "f6d/camera/pinhole.hpp"
 #include "f6d/pipeline/dense_stereo.hpp"
 #include "f6d/stereo/cost/census.hpp"
+#include "f6d/stereo/cost/census_gradient.hpp"
+#include "f6d/stereo/cost/cross_aggregation.hpp"
 #include "f6d/stereo/hierarchical_zssd.hpp"
 #include "f6d/stereo/sgm.hpp"
 
@@ -28,11 +30,46 @@ namespace f6d::presets {
 /// SGM with census and 8 paths, the pipeline's global matcher.
 using CensusSgm8 = stereo::SemiGlobalMatcher<stereo::CensusCost, 8>;
 
+/// The `accurate` matcher (docs/stereo.md, f6d-stereo --preset accurate): census 9x7 +
+/// gradient averaged over cross supports, 16 paths.
+using AccurateCost = stereo::CrossAggregatedCost<stereo::CensusGradientCost>;
+using AccurateSgm16 = stereo::SemiGlobalMatcher<AccurateCost, 16>;
+
+/// SGM parameters of the `accurate` preset: P1 10, P2 120 adapted with g 20, uniqueness 10 %,
+/// median and left-right check 0.5 px on the filtered maps, speckles 100 px, hole filling.
+inline stereo::SgmParams accurateSgmParams() {
+  stereo::SgmParams p;
+  p.p1 = 10;
+  p.p2 = 120;
+  p.p2_gradient = 20;
+  p.uniqueness = 10;
+  p.lr_max_diff = 0.5f;
+  p.speckle_size = 100;
+  p.median = true;
+  p.fill_holes = true;
+  return p;
+}
+
+/// The whole `accurate` matcher configuration (cost with accuratePreset() supports).
+inline DenseStereoTraits<AccurateSgm16>::Params accurateSgm() {
+  DenseStereoTraits<AccurateSgm16>::Params p;
+  p.sgm = accurateSgmParams();
+  p.cost = AccurateCost(stereo::CrossAggregationParams::accuratePreset());
+  return p;
+}
+
 /// Equidistant fisheye -> cylinder (Eq. 3) -> SGM (paper Sections 4, 5.2).
 struct CylindricalSgm {
   using Camera = Equidistant<double>;
   using Virtual = Cylindrical<double>;
   using DenseStereo = CensusSgm8;
+};
+/// Equidistant fisheye -> cylinder -> the `accurate` SGM (not real time: about 8 times the
+/// work of CylindricalSgm).
+struct CylindricalAccurateSgm {
+  using Camera = Equidistant<double>;
+  using Virtual = Cylindrical<double>;
+  using DenseStereo = AccurateSgm16;
 };
 /// Equidistant fisheye -> cylinder -> hierarchical ZSSD (the paper's local method, 5.1).
 struct CylindricalZssd {
