@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <type_traits>
 #include <vector>
@@ -138,7 +139,10 @@ TEST_CASE("Census descriptors match a brute-force transform", "[stereo][cost]") 
       Image<std::uint8_t> pad;
       censusTransform(img, p, desc, pad);
       // The sheared transform with a zero field is the plain one, bit for bit.
-      const Image<float> zero(img.width(), img.height(), 0.f);
+      Image<float> zero(img.width(), img.height(), 0.f);
+      // Non-finite gradients count as zero.
+      zero(3, 4) = std::numeric_limits<float>::quiet_NaN();
+      zero(5, 6) = std::numeric_limits<float>::infinity();
       shearedCensusTransform(img, p, zero.view(), zero.view(), sheared);
       auto at = [&](int x, int y) {
         return int(img(std::clamp(x, 0, img.width() - 1), std::clamp(y, 0, img.height() - 1)));

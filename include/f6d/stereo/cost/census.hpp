@@ -22,6 +22,7 @@
 
 #include <algorithm>
 #include <bitset>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -95,7 +96,8 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
 /// disparity gradient of a plane (d(x + dx, y + dy) = d + gx dx + gy dy), these are the right
 /// image's samples that correspond to a square left window on that plane: the window of a
 /// slanted surface (the road) matches without the fronto-parallel bias. Output layout as
-/// censusTransform with `reverse_pad`. gx = gy = 0 gives the descriptors of censusTransform.
+/// censusTransform with `reverse_pad`. gx = gy = 0 gives the descriptors of censusTransform;
+/// non-finite values count as 0.
 template <class D = std::uint64_t>
 void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParams& p,
                             ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
@@ -366,7 +368,9 @@ void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParam
     const float* grow_y = gy.row(y);
     D* orow = out.row(y);
     for (int x = 0; x < w; ++x) {
-      const float sx = 1.f - grow_x[x], sy = grow_y[x];
+      // A non-finite gradient (no plane there) counts as 0: the square window.
+      const float sx = std::isfinite(grow_x[x]) ? 1.f - grow_x[x] : 1.f;
+      const float sy = std::isfinite(grow_y[x]) ? grow_y[x] : 0.f;
       std::uint64_t acc = 0;
       for (int i = 0; i < n; ++i) {
         va[i] = sample(float(x) + float(ox[i]) * sx - float(oy[i]) * sy, y + oy[i]);
