@@ -123,6 +123,20 @@ synthetic)
   awk -v a="$own" -v b="$bad" 'BEGIN { d = 100 * a - b; exit !(d < 3 && d > -3) }' ||
     fail "f6d-eval-stereo says bad-1 $bad %, f6d-eval-synthetic $own"
   echo "ok: bad-1 $bad % (f6d-eval-synthetic: $own)"
+  # Road-slanted windows and the accurate SGM with hole filling on the same frame, against
+  # the same ground truth: both fewer bad pixels (measured 0.152 -> 0.140 and 0.071).
+  bad1() { tail -n 1 "$1" | sed -n 's/.*"sgm":{"bands":{"all":{[^}]*"bad1":\([0-9.eE+-]*\).*/\1/p'; }
+  "$bin/f6d-eval-synthetic" --scale 0.5 --seeds 3 --times 0.8 --matchers sgm --quiet \
+    --ground-shear --json >shear.txt || fail "f6d-eval-synthetic --ground-shear"
+  "$bin/f6d-eval-synthetic" --scale 0.5 --seeds 3 --times 0.8 --matchers sgm --quiet \
+    --params accurate --sgm-fill --json >acc.txt || fail "f6d-eval-synthetic --params accurate"
+  shear=$(bad1 shear.txt) acc=$(bad1 acc.txt)
+  [ -n "$shear" ] && [ -n "$acc" ] || fail "no SGM bad1 in the JSON of --ground-shear / accurate"
+  awk -v a="$own" -v s="$shear" -v c="$acc" 'BEGIN { exit !(s < a && c < a) }' ||
+    fail "bad-1: census $own, --ground-shear $shear, accurate filled $acc"
+  expect 2 "ground-shear: needs the census SGM" "$bin/f6d-eval-synthetic" --params accurate \
+    --ground-shear
+  echo "ok: bad-1 census $own, road-slanted windows $shear, accurate filled $acc"
   ;;
 *)
   fail "unknown case '$case_name'"
