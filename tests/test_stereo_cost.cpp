@@ -11,6 +11,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "f6d/core/parallel.hpp"
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/census_gradient.hpp"
 #include "f6d/stereo/cost/mutual_information.hpp"
@@ -290,6 +291,32 @@ TEST_CASE("Sheared census: integer shears against brute force; a slanted plane m
   INFO("mean census cost at the true disparity: square "
        << double(plain) / double(n) << ", sheared " << double(sheared) / double(n));
   CHECK(double(sheared) < 0.6 * double(plain));
+
+  // In the matcher (CensusCost::setRightShear; the sheared rows are split over the two
+  // workers): the same disparities with 1 and 2 threads, and the plane found better.
+  const int saved = f6d::numThreads();
+  DisparityImage d1, d2, dplain;
+  for (int t : {1, 2}) {
+    f6d::setNumThreads(t);
+    SemiGlobalMatcher<CensusCost, 8> sgm{SgmParams(), CensusCost{p}};
+    sgm.cost().setRightShear(sgx.view(), sgy.view());
+    sgm.compute(left, right, 0, 24, t == 1 ? d1 : d2);
+  }
+  f6d::setNumThreads(saved);
+  SemiGlobalMatcher<CensusCost, 8> plain_sgm{SgmParams(), CensusCost{p}};
+  plain_sgm.compute(left, right, 0, 24, dplain);
+  long differ = 0, bad_sheared = 0, bad_plain = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      differ += d1.raw(x, y) != d2.raw(x, y);
+      if (x < 24 || y < 4 || y >= H - 4) continue;
+      const double g = disparity(x, y);
+      bad_sheared += !d1.valid(x, y) || std::abs(d1.at(x, y) - g) > 0.5;
+      bad_plain += !dplain.valid(x, y) || std::abs(dplain.at(x, y) - g) > 0.5;
+    }
+  CHECK(differ == 0);
+  INFO("bad-0.5 pixels: square windows " << bad_plain << ", sheared " << bad_sheared);
+  CHECK(bad_sheared < bad_plain);
 }
 
 TEST_CASE("Census cost rows: values and every ISA against the scalar reference",

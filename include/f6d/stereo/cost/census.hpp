@@ -92,7 +92,8 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
 
 /// @brief Census descriptors of `img` with a per-pixel affine window: the sample of window
 /// offset (dx, dy) of pixel (x, y) is taken, bilinearly interpolated, at
-/// (x + dx (1 - gx(x, y)) - dy gy(x, y), y + dy), borders replicated. With gx, gy the
+/// (x + dx (1 - gx(x, y)) - dy gy(x, y), y + dy) (positions to 1/256 px, gradients clamped to
+/// +-64), borders replicated. With gx, gy the
 /// disparity gradient of a plane (d(x + dx, y + dy) = d + gx dx + gy dy), these are the right
 /// image's samples that correspond to a square left window on that plane: the window of a
 /// slanted surface (the road) matches without the fronto-parallel bias. Output layout as
@@ -102,6 +103,17 @@ template <class D = std::uint64_t>
 void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParams& p,
                             ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
                             int reverse_pad = 0);
+
+namespace detail {
+template <class D>
+void shearedCensusRows(ImageView<const std::uint8_t> img, const CensusParams& p,
+                       ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
+                       int reverse_pad, int y0, int y1);
+template <class D>
+void shearedCensusSetup(ImageView<const std::uint8_t> img, const CensusParams& p,
+                        ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
+                        int reverse_pad);
+}  // namespace detail
 
 /// @brief The census matching cost (see the file comment).
 class CensusCost {
@@ -184,21 +196,32 @@ class CensusCost {
     narrow_ = params_.bits() <= 32;
     if (sheared())
       requireSameSize(right, shear_gx_, "CensusCost::prepare (right image and shear field)");
+    if (sheared()) {
+      if (narrow_)
+        detail::shearedCensusSetup(right, params_, shear_gx_, shear_gy_, right32_, kPad);
+      else
+        detail::shearedCensusSetup(right, params_, shear_gx_, shear_gy_, right_rev_, kPad);
+    }
+    // The sheared right transform is the slow part: worker 0 does the left transform and the
+    // first quarter of the sheared rows, worker 1 the rest (rows are independent).
+    const int h = right.height(), split = h / 4;
     auto work = [&](int i) {
       if (narrow_) {
         if (i == 0)
           censusTransform(left, params_, left32_, padded_[0]);
-        else if (sheared())
-          shearedCensusTransform(right, params_, shear_gx_, shear_gy_, right32_, kPad);
-        else
+        else if (!sheared())
           censusTransform(right, params_, right32_, padded_[1], kPad);
+        if (sheared())
+          detail::shearedCensusRows(right, params_, shear_gx_, shear_gy_, right32_, kPad,
+                                    i == 0 ? 0 : split, i == 0 ? split : h);
       } else {
         if (i == 0)
           censusTransform(left, params_, left_desc_, padded_[0]);
-        else if (sheared())
-          shearedCensusTransform(right, params_, shear_gx_, shear_gy_, right_rev_, kPad);
-        else
+        else if (!sheared())
           censusTransform(right, params_, right_rev_, padded_[1], kPad);
+        if (sheared())
+          detail::shearedCensusRows(right, params_, shear_gx_, shear_gy_, right_rev_, kPad,
+                                    i == 0 ? 0 : split, i == 0 ? split : h);
       }
     };
     if (team)
@@ -322,19 +345,16 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
   }
 }
 
+namespace detail {
+
+/// Rows [y0, y1) of shearedCensusTransform into `out` (already sized). Positions in fixed point
+/// with 8 fractional bits: the sample of offset (ox, oy) of column x is at
+/// (256 x + ox SX - oy SY) / 256 with SX = round(256 (1 - gx)), SY = round(256 gy), linearly
+/// interpolated along the row (weights a / 256), clamped to the row's ends.
 template <class D>
-void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParams& p,
-                            ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
-                            int reverse_pad) {
-  static_assert(std::is_same_v<D, std::uint64_t> || std::is_same_v<D, std::uint32_t>,
-                "shearedCensusTransform: descriptors are uint64 or uint32");
-  require(sizeof(D) == 8 || p.bits() <= 32, "shearedCensusTransform: ", p.bits(),
-          " descriptor bits do not fit 32-bit descriptors");
-  requireNonEmpty(img, "shearedCensusTransform");
-  requireSameSize(img, gx, "shearedCensusTransform (image and gx)");
-  requireSameSize(img, gy, "shearedCensusTransform (image and gy)");
-  require(reverse_pad >= 0, "shearedCensusTransform: reverse_pad must be >= 0, got ", reverse_pad);
-  p.validate();
+void shearedCensusRows(ImageView<const std::uint8_t> img, const CensusParams& p,
+                       ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
+                       int reverse_pad, int y0, int y1) {
   const int w = img.width(), h = img.height();
   const int rx = (p.extentX() - 1) / 2, ry = (p.extentY() - 1) / 2;
   // Offsets in the order of censusTransform; CenterSymmetric pairs o with -o.
@@ -350,44 +370,56 @@ void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParam
       oy[n] = dy;
       ++n;
     }
-  // Linear interpolation along the row (rows are whole), 8 fractional bits: value * 256;
-  // borders replicated.
-  auto sample = [&](float xs, int yi) -> std::int32_t {
-    const std::uint8_t* row = img.row(std::clamp(yi, 0, h - 1));
-    const float xc = std::clamp(xs, 0.f, float(w - 1));
-    const int x0 = int(xc);
-    const int x1 = std::min(x0 + 1, w - 1);
-    const int a = int((xc - float(x0)) * 256.f + 0.5f);
-    return (std::int32_t(row[x0]) * (256 - a) + std::int32_t(row[x1]) * a);
-  };
-  out.resize(w + 2 * reverse_pad, h);
   const CensusMode mode = p.mode;
-  std::int32_t va[64], vb[64];
-  for (int y = 0; y < h; ++y) {
+  const std::uint8_t* rows_a[64];
+  const std::uint8_t* rows_b[64];
+  const std::int32_t last = w - 1;
+  // value * 256 at fixed-point position q (8 fractional bits) of `row`.
+  const auto sample = [last](const std::uint8_t* row, std::int32_t q) -> std::int32_t {
+    const std::int32_t x0 = q >> 8;  // floor (arithmetic shift)
+    if (x0 < 0) return std::int32_t(row[0]) << 8;
+    if (x0 >= last) return std::int32_t(row[last]) << 8;
+    const std::int32_t a = q & 255;
+    return std::int32_t(row[x0]) * (256 - a) + std::int32_t(row[x0 + 1]) * a;
+  };
+  // Gradients beyond +-64 px/px are clamped (no overflow of the fixed-point positions).
+  const auto fixed = [](float g, float none) {
+    const float v = std::isfinite(g) ? std::clamp(g, -64.f, 64.f) : none;
+    return std::int32_t(std::lround(v * 256.f));
+  };
+  for (int y = y0; y < y1; ++y) {
+    for (int i = 0; i < n; ++i) {
+      rows_a[i] = img.row(std::clamp(y + oy[i], 0, h - 1));
+      rows_b[i] = img.row(std::clamp(y - oy[i], 0, h - 1));
+    }
+    const std::uint8_t* centre_row = img.row(y);
     const float* grow_x = gx.row(y);
     const float* grow_y = gy.row(y);
     D* orow = out.row(y);
+    std::int32_t va[64];
     for (int x = 0; x < w; ++x) {
       // A non-finite gradient (no plane there) counts as 0: the square window.
-      const float sx = std::isfinite(grow_x[x]) ? 1.f - grow_x[x] : 1.f;
-      const float sy = std::isfinite(grow_y[x]) ? grow_y[x] : 0.f;
+      const std::int32_t SX = 256 - fixed(grow_x[x], 0.f), SY = fixed(grow_y[x], 0.f);
+      const std::int32_t base = std::int32_t(x) << 8;
       std::uint64_t acc = 0;
-      for (int i = 0; i < n; ++i) {
-        va[i] = sample(float(x) + float(ox[i]) * sx - float(oy[i]) * sy, y + oy[i]);
-        if (mode == CensusMode::CenterSymmetric)
-          vb[i] = sample(float(x) - float(ox[i]) * sx + float(oy[i]) * sy, y - oy[i]);
-      }
-      if (mode == CensusMode::Mean) {
+      if (mode == CensusMode::CenterSymmetric) {
+        for (int i = 0; i < n; ++i) {
+          const std::int32_t d = ox[i] * SX - oy[i] * SY;
+          acc = (acc << 1) | (sample(rows_a[i], base + d) < sample(rows_b[i], base - d) ? 1u : 0u);
+        }
+      } else if (mode == CensusMode::Full) {
+        const std::int32_t c = std::int32_t(centre_row[x]) << 8;
+        for (int i = 0; i < n; ++i)
+          acc = (acc << 1) | (sample(rows_a[i], base + ox[i] * SX - oy[i] * SY) < c ? 1u : 0u);
+      } else {
         std::int64_t sum = 0;
-        for (int i = 0; i < n; ++i) sum += va[i];
+        for (int i = 0; i < n; ++i) {
+          va[i] = sample(rows_a[i], base + ox[i] * SX - oy[i] * SY);
+          sum += va[i];
+        }
         // The rounded mean of censusTransform (grey values): compare 256 a < 256 m.
         const std::int64_t m = ((sum + 128) / 256 + n / 2) / n;
         for (int i = 0; i < n; ++i) acc = (acc << 1) | (std::int64_t(va[i]) < 256 * m ? 1u : 0u);
-      } else if (mode == CensusMode::Full) {
-        const std::int32_t c = std::int32_t(img(x, y)) * 256;
-        for (int i = 0; i < n; ++i) acc = (acc << 1) | (va[i] < c ? 1u : 0u);
-      } else {
-        for (int i = 0; i < n; ++i) acc = (acc << 1) | (va[i] < vb[i] ? 1u : 0u);
       }
       if (reverse_pad == 0)
         orow[x] = D(acc);
@@ -400,6 +432,33 @@ void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParam
       for (int j = w; j < w + reverse_pad; ++j) o[j] = o[w - 1];
     }
   }
+}
+
+/// Checks and sizing of shearedCensusTransform.
+template <class D>
+void shearedCensusSetup(ImageView<const std::uint8_t> img, const CensusParams& p,
+                        ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
+                        int reverse_pad) {
+  static_assert(std::is_same_v<D, std::uint64_t> || std::is_same_v<D, std::uint32_t>,
+                "shearedCensusTransform: descriptors are uint64 or uint32");
+  require(sizeof(D) == 8 || p.bits() <= 32, "shearedCensusTransform: ", p.bits(),
+          " descriptor bits do not fit 32-bit descriptors");
+  requireNonEmpty(img, "shearedCensusTransform");
+  requireSameSize(img, gx, "shearedCensusTransform (image and gx)");
+  requireSameSize(img, gy, "shearedCensusTransform (image and gy)");
+  require(reverse_pad >= 0, "shearedCensusTransform: reverse_pad must be >= 0, got ", reverse_pad);
+  p.validate();
+  out.resize(img.width() + 2 * reverse_pad, img.height());
+}
+
+}  // namespace detail
+
+template <class D>
+void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParams& p,
+                            ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
+                            int reverse_pad) {
+  detail::shearedCensusSetup(img, p, gx, gy, out, reverse_pad);
+  detail::shearedCensusRows(img, p, gx, gy, out, reverse_pad, 0, img.height());
 }
 
 namespace detail {
