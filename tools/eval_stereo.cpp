@@ -63,15 +63,19 @@ bool endsWith(std::string s, const std::string& suffix) {
          s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
-Image<float> readDisparity(const std::string& path, double scale) {
-  if (endsWith(path, ".pfm")) return io::readPfm(path);
+/// A PNG of disparity * scale (8 or 16 bit) in pixels; 0 becomes `unknown`.
+Image<float> disparityFromPng(const std::string& path, double scale, float unknown) {
   const Image<std::uint16_t> png = io::readGray16(path);
   Image<float> d(png.width(), png.height());
   for (int y = 0; y < d.height(); ++y)
     for (int x = 0; x < d.width(); ++x)
-      d(x, y) = png(x, y) == 0 ? std::numeric_limits<float>::infinity()
-                               : float(double(png(x, y)) / scale);
+      d(x, y) = png(x, y) == 0 ? unknown : float(double(png(x, y)) / scale);
   return d;
+}
+
+Image<float> readDisparity(const std::string& path, double scale) {
+  if (endsWith(path, ".pfm")) return io::readPfm(path);
+  return disparityFromPng(path, scale, std::numeric_limits<float>::infinity());
 }
 
 /// Ground truth: PFM in pixels (Middlebury v3; inf or NaN = unknown, scale ignored), or a PNG of
@@ -86,13 +90,7 @@ Image<float> readGroundTruth(const std::string& path, double scale) {
   }
   if (io::probe(path).bitDepth <= 8) return groundTruthFromPng(io::readGray8(path), float(scale));
   require(scale > 0, "f6d-eval-stereo: ground-truth scale must be positive, got ", scale);
-  const Image<std::uint16_t> png = io::readGray16(path);
-  Image<float> g(png.width(), png.height());
-  for (int y = 0; y < g.height(); ++y)
-    for (int x = 0; x < g.width(); ++x)
-      g(x, y) = png(x, y) == 0 ? std::numeric_limits<float>::quiet_NaN()
-                               : float(double(png(x, y)) / scale);
-  return g;
+  return disparityFromPng(path, scale, std::numeric_limits<float>::quiet_NaN());
 }
 
 void printRegion(const char* name, const RegionScores& r) {

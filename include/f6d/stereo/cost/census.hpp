@@ -105,6 +105,25 @@ void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParam
                             int reverse_pad = 0);
 
 namespace detail {
+/// The sample offsets of a descriptor, one per bit in bit order (most significant first):
+/// raster order over the window without the centre (Full), with it (Mean), or its first half
+/// (CenterSymmetric: offset o compares p + o with p - o). Returns their number (<= 64).
+inline int censusOffsets(const CensusParams& p, int* ox, int* oy) {
+  const int rx = (p.extentX() - 1) / 2, ry = (p.extentY() - 1) / 2;
+  int n = 0;
+  for (int dy = -ry; dy <= ry; dy += p.step_y)
+    for (int dx = -rx; dx <= rx; dx += p.step_x) {
+      const bool before_centre = dy < 0 || (dy == 0 && dx < 0);
+      if ((dx == 0 && dy == 0 && p.mode != CensusMode::Mean) ||
+          (p.mode == CensusMode::CenterSymmetric && !before_centre))
+        continue;
+      ox[n] = dx;
+      oy[n] = dy;
+      ++n;
+    }
+  return n;
+}
+
 template <class D>
 void shearedCensusRows(ImageView<const std::uint8_t> img, const CensusParams& p,
                        ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
@@ -269,20 +288,8 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
     std::memcpy(d + rx, s, std::size_t(w));
     std::memset(d + rx + w, s[w - 1], std::size_t(rx));
   }
-  // Offsets: raster order without the centre (Full), or the first half of it (CenterSymmetric,
-  // each paired with its mirror image).
   int ox[64], oy[64];
-  int n = 0;
-  for (int dy = -ry; dy <= ry; dy += p.step_y)
-    for (int dx = -rx; dx <= rx; dx += p.step_x) {
-      const bool before_centre = dy < 0 || (dy == 0 && dx < 0);
-      if ((dx == 0 && dy == 0 && p.mode != CensusMode::Mean) ||
-          (p.mode == CensusMode::CenterSymmetric && !before_centre))
-        continue;
-      ox[n] = dx;
-      oy[n] = dy;
-      ++n;
-    }
+  const int n = detail::censusOffsets(p, ox, oy);
   out.resize(w + 2 * reverse_pad, h);
   const CensusMode mode = p.mode;
   // Mean mode: the rounded window mean is computed per block of the output row.
@@ -356,20 +363,8 @@ void shearedCensusRows(ImageView<const std::uint8_t> img, const CensusParams& p,
                        ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
                        int reverse_pad, int y0, int y1) {
   const int w = img.width(), h = img.height();
-  const int rx = (p.extentX() - 1) / 2, ry = (p.extentY() - 1) / 2;
-  // Offsets in the order of censusTransform; CenterSymmetric pairs o with -o.
   int ox[64], oy[64];
-  int n = 0;
-  for (int dy = -ry; dy <= ry; dy += p.step_y)
-    for (int dx = -rx; dx <= rx; dx += p.step_x) {
-      const bool before_centre = dy < 0 || (dy == 0 && dx < 0);
-      if ((dx == 0 && dy == 0 && p.mode != CensusMode::Mean) ||
-          (p.mode == CensusMode::CenterSymmetric && !before_centre))
-        continue;
-      ox[n] = dx;
-      oy[n] = dy;
-      ++n;
-    }
+  const int n = censusOffsets(p, ox, oy);
   const CensusMode mode = p.mode;
   const std::uint8_t* rows_a[64];
   const std::uint8_t* rows_b[64];
