@@ -64,8 +64,8 @@ struct CylindricalSgm {
   using Virtual = Cylindrical<double>;
   using DenseStereo = CensusSgm8;
 };
-/// Equidistant fisheye -> cylinder -> the `accurate` SGM (not real time: about 8 times the
-/// work of CylindricalSgm).
+/// Equidistant fisheye -> cylinder -> the `accurate` SGM (not real time: 360 against 138 ms for
+/// CylindricalSgm per 1628 x 400 frame with 2 threads, native build).
 struct CylindricalAccurateSgm {
   using Camera = Equidistant<double>;
   using Virtual = Cylindrical<double>;
