@@ -533,6 +533,12 @@ TEST_CASE("no allocation per frame (SGM, ZSSD, planar)") {
     f6d::StereoPipeline<PlanarConfig> pipe(f.rig, p);
     CHECK(run(pipe) == 0);
   }
+  {
+    auto p = smallParams<SgmConfig>();
+    p.ground_shear = true;
+    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    CHECK(run(pipe) == 0);
+  }
   // The counter does count.
   CHECK(countAllocations([] {
           std::vector<int> v(100);
@@ -671,4 +677,48 @@ TEST_CASE("viz/draw: rectified pair picture (stacked, masks tinted, epipolar lin
   CHECK(eq(p(1, 0), Rgb8{100, 100, 100}));
   CHECK_THROWS_AS(viz::rectifiedPairPicture(l, r, ml, f6d::Image<std::uint8_t>(3, 3, 1), 4),
                   f6d::InvalidArgument);
+}
+
+TEST_CASE("ground_shear: the road's field from the rig, used by the census SGM; refused by ZSSD") {
+  const Fixture& f = fixture();
+  auto p = smallParams<SgmConfig>();
+  p.ground_shear = true;
+  const int saved = f6d::numThreads();
+  f6d::StereoFrameResult r[2], plain;
+  for (int t : {1, 2}) {
+    f6d::setNumThreads(t);
+    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    pipe.process(f.frame.left, f.frame.right, r[t - 1]);
+    if (t == 1) {
+      // The field is groundDisparity of the pipeline's own geometry.
+      f6d::GroundDisparity expected;
+      f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), f6d::GroundPlane(),
+                           p.ground_max_range, expected);
+      REQUIRE(pipe.ground().gy.size() == pipe.size());
+      long road = 0, differ = 0;
+      for (int y = 0; y < pipe.size().height; ++y)
+        for (int x = 0; x < pipe.size().width; ++x) {
+          road += std::isfinite(pipe.ground().disparity(x, y));
+          differ += pipe.ground().gy(x, y) != expected.gy(x, y) ||
+                    pipe.ground().gx(x, y) != expected.gx(x, y);
+        }
+      CHECK(road > long(pipe.size().width) * pipe.size().height / 4);  // the lower part: road
+      CHECK(differ == 0);
+    }
+  }
+  f6d::setNumThreads(saved);
+  f6d::StereoPipeline<SgmConfig> pipe_plain(f.rig, smallParams<SgmConfig>());
+  pipe_plain.process(f.frame.left, f.frame.right, plain);
+  long differ_threads = 0, differ_plain = 0;
+  for (int y = 0; y < plain.disparity.height(); ++y)
+    for (int x = 0; x < plain.disparity.width(); ++x) {
+      differ_threads += r[0].disparity.raw(x, y) != r[1].disparity.raw(x, y);
+      differ_plain += r[0].disparity.raw(x, y) != plain.disparity.raw(x, y);
+    }
+  CHECK(differ_threads == 0);
+  CHECK(differ_plain > 0);  // the sheared windows are in use
+  auto pz = smallParams<ZssdConfig>();
+  pz.ground_shear = true;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<ZssdConfig>(f.rig, pz),
+                    Catch::Contains("ground_shear needs SGM with a census cost"));
 }

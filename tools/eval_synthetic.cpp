@@ -30,7 +30,6 @@
 #include "f6d/core/parallel.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/io/image_io.hpp"
-#include "f6d/pipeline/ground_plane.hpp"
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
 #include "f6d/pipeline/synthetic_eval.hpp"
@@ -355,6 +354,7 @@ int main(int argc, char** argv) {
       zssd_params.matcher = f6d::presets::rectifiedFisheyeZssd();
     }
     sgm_params.matcher.sgm.fill_holes = o.sgm_fill;
+    sgm_params.ground_shear = o.ground_shear;
     auto acc_params = pipelineParams<AccurateConfig>(o, ro);
     acc_params.matcher = f6d::presets::accurateSgm();
     acc_params.matcher.sgm.fill_holes = o.sgm_fill;
@@ -369,12 +369,6 @@ int main(int argc, char** argv) {
     if (o.ground_shear && !sgm)
       usageError("--ground-shear: needs the census SGM (--params fisheye or default)");
     const auto geometry = rect.geometry();
-    f6d::GroundDisparity ground;
-    if (o.ground_shear && sgm) {
-      f6d::groundDisparity(geometry, rect.T_vehicle_rect(), rect.size(), f6d::GroundPlane(), 200.0,
-                           ground);
-      sgm->matcher().cost().setRightShear(ground.gx.view(), ground.gy.view());
-    }
     const f6d::stereo::DisparityRange& range = sgm   ? sgm->disparityRange()
                                                : acc ? acc->disparityRange()
                                                      : zssd->disparityRange();

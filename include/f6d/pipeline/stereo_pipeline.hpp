@@ -28,7 +28,9 @@
 ///    (Section 5.1: fewer disparities are needed towards the edges of a cylindrical image):
 ///    stereo::rangeFromMinDistance(geometry, width, min_distance, 0, margin, cap).
 /// 3. The dense matcher (DenseStereoTraits<DenseStereo>::make), given the range and the left
-///    valid mask.
+///    valid mask; with Params::ground_shear also the road's disparity field
+///    (ground_plane.hpp), whose gradient shears the census windows of the right image (SGM
+///    with a census cost only).
 /// 4. The triangulator (geometry, T_vehicle_rect, noise model, column tables). The buffers of
 ///    a result object are sized by prepareResult() (or by its first process()).
 ///
@@ -66,6 +68,7 @@
 #include "f6d/core/parallel.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/pipeline/dense_stereo.hpp"
+#include "f6d/pipeline/ground_plane.hpp"
 #include "f6d/pipeline/triangulation.hpp"
 #include "f6d/rectify/rectification.hpp"
 #include "f6d/stereo/disparity.hpp"
@@ -77,6 +80,15 @@ namespace f6d {
 // ---------------------------------------------------------------------------------------------
 
 namespace detail {
+
+/// True when M's cost policy takes a right-window shear field (CensusCost::setRightShear).
+template <class M, class = void>
+struct HasRightShear : std::false_type {};
+template <class M>
+struct HasRightShear<
+    M, std::void_t<decltype(std::declval<M&>().cost().setRightShear(
+           std::declval<ImageView<const float>>(), std::declval<ImageView<const float>>()))>>
+    : std::true_type {};
 
 template <class C, class = void>
 struct ConfigHasCamera : std::false_type {};
@@ -203,6 +215,14 @@ class StereoPipeline {
     MatcherParams matcher{};               ///< SGM / ZSSD parameters
     TriangulationOptions triangulation{};  ///< noise model, range filter
     std::uint8_t fill = 0;                 ///< grey value of rectified pixels outside the lens
+    /// Census windows of the right image sheared by the disparity gradient of the road
+    /// (`ground`, in the vehicle frame) wherever a pixel's ray meets it within
+    /// `ground_max_range`: matches the road without the fronto-parallel bias (docs/pipeline.md;
+    /// about 75 ms more per 1628 x 400 frame). SGM with a census cost only (InvalidArgument
+    /// otherwise).
+    bool ground_shear = false;
+    GroundPlane ground{};
+    double ground_max_range = 200.0;  ///< m
   };
 
   /// @brief Builds every table and workspace for `rig` (the expensive part, once per rig).
@@ -220,6 +240,18 @@ class StereoPipeline {
         triangulator_(rect_.geometry(), rect_.T_vehicle_rect(), params_.triangulation,
                       rect_.size()) {
     const auto t0 = std::chrono::steady_clock::now();
+    if (params_.ground_shear) {
+      if constexpr (detail::HasRightShear<DenseStereo>::value) {
+        groundDisparity(rect_.geometry(), rect_.T_vehicle_rect(), rect_.size(), params_.ground,
+                        params_.ground_max_range, ground_);
+        matcher_.cost().setRightShear(ground_.gx.view(), ground_.gy.view());
+      } else {
+        require(false,
+                "StereoPipeline: ground_shear needs SGM with a census cost (the matcher "
+                "is '",
+                MatcherTraits::kName, "')");
+      }
+    }
     MatcherTraits::prepare(matcher_, range_, rect_.validMask(StereoSide::kLeft));
     build_ms_ =
         rect_.buildMilliseconds() +
@@ -307,6 +339,8 @@ class StereoPipeline {
   const DisparityTriangulator<Geometry>& triangulator() const noexcept { return triangulator_; }
   /// Left rectified frame -> vehicle frame.
   const Eigen::Isometry3d& T_vehicle_rect() const noexcept { return rect_.T_vehicle_rect(); }
+  /// The road's disparity field (empty unless Params::ground_shear).
+  const GroundDisparity& ground() const noexcept { return ground_; }
   /// Frames processed so far.
   std::uint64_t frames() const noexcept { return frames_; }
   /// Wall time of the construction (rectification tables, ranges, matcher set-up), ms.
@@ -364,6 +398,7 @@ class StereoPipeline {
   Rectification rect_;
   stereo::DisparityRange range_;
   DenseStereo matcher_;
+  GroundDisparity ground_;  // the shear field the matcher's cost refers to (not moved)
   DisparityTriangulator<Geometry> triangulator_;
   Result result_;
   std::uint64_t frames_ = 0;
