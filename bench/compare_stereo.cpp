@@ -133,10 +133,9 @@ DisparityImage opencvFilled(const cv::Mat& l, const cv::Mat& r, int mode, bool f
   return d;
 }
 
-/// The cost of f6d's "accurate" preset: census 9x7 + gradient, cross-based aggregation with
-/// CrossAggregationParams::accuratePreset() (L1 17, L2 9, tau1 12, tau2 4, 2 iterations,
-/// vertical arms below 5 pixels; docs/stereo.md).
-using AccurateCost = CrossAggregatedCost<CensusGradientCost>;
+/// The cost of f6d's "accurate" preset (pipeline/presets.hpp) and its supports,
+/// CrossAggregationParams::accuratePreset() (docs/stereo.md).
+using f6d::presets::AccurateCost;
 CrossAggregationParams accurateAggregation() {
   return CrossAggregationParams::accuratePreset();
 }
@@ -399,22 +398,20 @@ int main(int argc, char** argv) {
           "  time per pair (mean, matcher construction to disparity, %d threads): f6d accurate "
           "%.1f ms, census+grad %.1f ms, xagg Mei %.1f ms\n",
           numThreads(), t_ours, t_plain, t_mei);
-      int better = 0;
-      for (std::size_t i = 0; i < ours.nonocc.size(); ++i)
-        better += ours.nonocc[i] < best_cv.nonocc[i];
-      std::printf(
-          "  f6d accurate vs best OpenCV (%s): average %.2f %% vs %.2f %% (ratio %.2f), "
-          "lower on %d of 6 scenes\n",
-          best_cv.method.c_str(), 100 * ours.avg(), 100 * best_cv.avg(), ours.avg() / best_cv.avg(),
-          better);
-      // Issue 3's reference is MODE_HH4 (its best mode where the issue was measured).
-      int better_hh4 = 0;
-      for (std::size_t i = 0; i < ours.nonocc.size(); ++i)
-        better_hh4 += ours.nonocc[i] < hh4.nonocc[i];
-      std::printf(
-          "  f6d accurate vs OpenCV MODE_HH4: average %.2f %% vs %.2f %% (ratio %.2f), lower on "
-          "%d of 6 scenes\n",
-          100 * ours.avg(), 100 * hh4.avg(), ours.avg() / hh4.avg(), better_hh4);
+      // Against the best OpenCV average and against MODE_HH4 (issue 3's reference, its best
+      // mode where the issue was measured): the ratio of averages and the scenes f6d is lower on.
+      auto compare = [&](const Row& ref, const std::string& name) {
+        int better = 0;
+        for (std::size_t i = 0; i < ours.nonocc.size(); ++i)
+          better += ours.nonocc[i] < ref.nonocc[i];
+        std::printf(
+            "  f6d accurate vs %s: average %.2f %% vs %.2f %% (ratio %.2f), lower on %d of 6 "
+            "scenes\n",
+            name.c_str(), 100 * ours.avg(), 100 * ref.avg(), ours.avg() / ref.avg(), better);
+        return better;
+      };
+      const int better = compare(best_cv, "best OpenCV (" + best_cv.method + ")");
+      const int better_hh4 = compare(hh4, "OpenCV MODE_HH4");
       js << ",\"accuracy\":{\"rows\":" << jsonRows(rows) << ",\"best_opencv\":\"" << best_cv.method
          << "\",\"ratio\":" << ours.avg() / best_cv.avg() << ",\"scenes_better\":" << better
          << ",\"ratio_hh4\":" << ours.avg() / hh4.avg() << ",\"scenes_better_hh4\":" << better_hh4
