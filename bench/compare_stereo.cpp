@@ -107,10 +107,16 @@ cv::Ptr<cv::StereoSGBM> makeSgbm(int mode, int num_disp, int block) {
   return cv::StereoSGBM::create(0, num_disp, block, P1, P2, 1, 63, 10, 100, 2, mode);
 }
 
+SgmParams accurateParams() {
+  return f6d::presets::accurateSgmParams();
+}
+
 /// OpenCV SGBM with the left border padded by the range, cropped; right disparity from the
-/// mirrored pair; holes filled by f6d.
+/// mirrored pair; holes filled by f6d's fillHoles with `fp` (by default the accurate preset's
+/// own hole filling, the left image as its guide: "filled the same way").
 DisparityImage opencvFilled(const cv::Mat& l, const cv::Mat& r, int mode, bool fill,
-                            PostprocessWorkspace& ws) {
+                            PostprocessWorkspace& ws,
+                            const HoleFillParams& fp = accurateParams().fill) {
   const int nd = kNumDisp;
   auto sgbm = makeSgbm(mode, nd, 1);
   cv::Mat lp, rp, d16;
@@ -128,7 +134,8 @@ DisparityImage opencvFilled(const cv::Mat& l, const cv::Mat& r, int mode, bool f
     cv::Mat drc = dr16(cv::Rect(nd, 0, l.cols, l.rows)).clone();
     cv::flip(drc, drc, 1);
     const DisparityImage dr = fromCv(drc);
-    fillHoles(d, &dr, HoleFillParams(), ws);
+    const ImageView<const std::uint8_t> guide(l.data, l.cols, l.rows, int(l.step));
+    fillHoles(d, &dr, fp, ws, guide);
   }
   return d;
 }
@@ -142,10 +149,6 @@ CrossAggregationParams accurateAggregation() {
 
 /// f6d's "accurate" preset (docs/stereo.md, f6d-stereo --preset accurate), 16 paths,
 /// AccurateCost.
-SgmParams accurateParams() {
-  return f6d::presets::accurateSgmParams();
-}
-
 struct SceneData {
   std::string name;
   Image<std::uint8_t> left, right;
@@ -186,7 +189,7 @@ StereoScores runAccurateVoting(const SceneData& s) {
   RegionVotingWorkspace vw;
   regionVoting(d, s.left, accurateAggregation(), RegionVotingParams(), vw);
   PostprocessWorkspace ws;
-  fillHoles(d, &sgm.rightDisparity(), HoleFillParams(), ws);
+  fillHoles(d, &sgm.rightDisparity(), p.fill, ws, s.left.view());
   medianFilter3x3(d, ws);
   return evaluateDisparity(d, s.gt_left.view(), s.gt_right.view());
 }
@@ -393,6 +396,17 @@ int main(int argc, char** argv) {
         if (mode == cv::StereoSGBM::MODE_HH4) hh4 = r;
         rows.push_back(r);
       }
+      // MODE_HH4 filled by Hirschmueller's plain median fill, as issue 3 quotes it.
+      Row hh4_median{"OpenCV HH4 bs1, median fill (issue 3's reference)", {}, {}};
+      for (const auto& s : scenes) {
+        const DisparityImage d =
+            opencvFilled(toMat(s.left), toMat(s.right), cv::StereoSGBM::MODE_HH4, true, ws,
+                         HoleFillParams());
+        const StereoScores sc = evaluateDisparity(d, s.gt_left.view(), s.gt_right.view());
+        hh4_median.nonocc.push_back(sc.nonocc.bad1);
+        hh4_median.all.push_back(sc.all.bad1);
+      }
+      rows.push_back(hh4_median);
       printTable(rows);
       std::printf(
           "  time per pair (mean, matcher construction to disparity, %d threads): f6d accurate "
@@ -412,6 +426,7 @@ int main(int argc, char** argv) {
       };
       const int better = compare(best_cv, "best OpenCV (" + best_cv.method + ")");
       const int better_hh4 = compare(hh4, "OpenCV MODE_HH4");
+      compare(hh4_median, "OpenCV MODE_HH4 with the median fill");
       js << ",\"accuracy\":{\"rows\":" << jsonRows(rows) << ",\"best_opencv\":\"" << best_cv.method
          << "\",\"ratio\":" << ours.avg() / best_cv.avg() << ",\"scenes_better\":" << better
          << ",\"ratio_hh4\":" << ours.avg() / hh4.avg() << ",\"scenes_better_hh4\":" << better_hh4

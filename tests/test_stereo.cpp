@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <random>
 #include <vector>
 
 #include "f6d/stereo/disparity.hpp"
@@ -154,6 +155,69 @@ TEST_CASE("Hole filling: occlusions from the background, mismatches interpolated
   // (15, 3): right pixel 3 (= 15 - 12) has 12: consistent -> mismatch -> median of the 8
   // directions (all foreground 12).
   CHECK(d2.at(15, 3) == 12.f);
+}
+
+TEST_CASE("Hole filling: mismatches from the neighbours that look like them", "[stereo][post]") {
+  // Background 4 (grey 50) with a thin foreground bar 12 (grey 200) at columns 10..12; the bar
+  // has a hole across row 3. Left and right of the hole lie background pixels with equal
+  // disparity, so it is a mismatch (no right map). At (10, 3) the 8 candidates are half
+  // background, half bar: the plain median takes the background, the intensity-guided fill
+  // the bar, which the hole looks like.
+  const int w = 24, h = 7;
+  std::vector<std::vector<float>> rows(std::size_t(h), std::vector<float>(std::size_t(w), 4.f));
+  Image<std::uint8_t> guide(w, h, std::uint8_t(50));
+  for (int y = 0; y < h; ++y)
+    for (int x = 10; x <= 12; ++x) {
+      rows[std::size_t(y)][std::size_t(x)] = 12.f;
+      guide(x, y) = 200;
+    }
+  for (int x = 10; x <= 12; ++x) rows[3][std::size_t(x)] = kNone;
+  PostprocessWorkspace ws;
+  HoleFillParams median;
+  DisparityImage dm = fromRows(rows);
+  fillHoles(dm, nullptr, median, ws);
+  CHECK(dm.at(10, 3) == 4.f);  // the plain median's error
+  CHECK(dm.at(11, 3) == 12.f);
+
+  HoleFillParams similar;
+  similar.mismatch = MismatchFill::kSimilarIntensity;
+  DisparityImage ds = fromRows(rows);
+  fillHoles(ds, nullptr, similar, ws, guide.view());
+  for (int x = 10; x <= 12; ++x) CHECK(ds.at(x, 3) == 12.f);
+  // The valid pixels stay as they were.
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (y != 3 || x < 10 || x > 12) REQUIRE(ds.at(x, y) == rows[std::size_t(y)][std::size_t(x)]);
+
+  SECTION("a tolerance of 255 keeps every candidate: the plain median") {
+    // Random holes in a random map with a right map: identical results.
+    std::mt19937 rng(17);
+    std::uniform_int_distribution<int> eighth(0, 7), disp(0, 20 * 16 - 1), grey(0, 255);
+    const int W = 61, H = 37;
+    DisparityImage a(W, H), b(W, H), r(W, H);
+    Image<std::uint8_t> g(W, H);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        a.raw(x, y) = b.raw(x, y) = eighth(rng) < 3 ? I : std::int16_t(disp(rng));
+        r.raw(x, y) = eighth(rng) < 2 ? I : std::int16_t(disp(rng));
+        g(x, y) = std::uint8_t(grey(rng));
+      }
+    HoleFillParams all = similar;
+    all.intensity_tolerance = 255;
+    fillHoles(a, &r, median, ws);
+    fillHoles(b, &r, all, ws, g.view());
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) REQUIRE(a.raw(x, y) == b.raw(x, y));
+  }
+  SECTION("bad input names the problem") {
+    DisparityImage d = fromRows(rows);
+    CHECK_THROWS_AS(fillHoles(d, nullptr, similar, ws), InvalidArgument);  // no guide
+    Image<std::uint8_t> small(w - 1, h);
+    CHECK_THROWS_AS(fillHoles(d, nullptr, similar, ws, small.view()), InvalidArgument);
+    HoleFillParams bad = similar;
+    bad.intensity_tolerance = 256;
+    CHECK_THROWS_AS(fillHoles(d, nullptr, bad, ws, guide.view()), InvalidArgument);
+  }
 }
 
 TEST_CASE("Middlebury evaluation against a hand-computed example", "[stereo][eval]") {

@@ -109,6 +109,10 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
   --median                 3x3 median of the valid pixels
   --fill                   fill holes (Hirschmueller 2008): every pixel gets a disparity
   --no-fill                leave them unmatched (after a preset that fills)
+  --fill-mismatch M[,T]    how --fill fills a mismatch: median (of the 8 directions, the
+                           default) or similar (the median of the directions whose intensity
+                           is within T grey levels of the closest, default 8; the accurate
+                           preset's)
   --voting                 region voting (Mei 2011) over the --xagg supports before filling
   --no-voting              no region voting (the default)
   --subpixel M             parabola (default), equiangular, none
@@ -280,6 +284,18 @@ Options parse(int argc, char** argv) {
       o.sgm.fill_holes = true;
     } else if (a == "--no-fill") {
       o.sgm.fill_holes = false;
+    } else if (a == "--fill-mismatch") {
+      const std::string v = value();
+      const std::string kind = v.substr(0, v.find(','));
+      if (kind == "median") {
+        o.sgm.fill.mismatch = f6d::stereo::MismatchFill::kMedian;
+      } else if (kind == "similar") {
+        o.sgm.fill.mismatch = f6d::stereo::MismatchFill::kSimilarIntensity;
+      } else {
+        usageError("--fill-mismatch: median or similar[,T], got '" + v + "'");
+      }
+      if (v.find(',') != std::string::npos)
+        o.sgm.fill.intensity_tolerance = toInt("--fill-mismatch", v.substr(v.find(',') + 1).c_str());
     } else if (a == "--voting") {
       o.sgm.region_voting = true;
     } else if (a == "--no-voting") {

@@ -36,7 +36,9 @@ using AccurateCost = stereo::CrossAggregatedCost<stereo::CensusGradientCost>;
 using AccurateSgm16 = stereo::SemiGlobalMatcher<AccurateCost, 16>;
 
 /// SGM parameters of the `accurate` preset: P1 10, P2 120 adapted with g 20, uniqueness 10 %,
-/// median and left-right check 0.5 px on the filtered maps, speckles 100 px, hole filling.
+/// median and left-right check 0.5 px on the filtered maps, speckles 100 px, hole filling with
+/// mismatches taken from the neighbours that look like the hole (MismatchFill::
+/// kSimilarIntensity, tolerance 8 grey levels; docs/stereo.md).
 inline stereo::SgmParams accurateSgmParams() {
   stereo::SgmParams p;
   p.p1 = 10;
@@ -47,6 +49,8 @@ inline stereo::SgmParams accurateSgmParams() {
   p.speckle_size = 100;
   p.median = true;
   p.fill_holes = true;
+  p.fill.mismatch = stereo::MismatchFill::kSimilarIntensity;
+  p.fill.intensity_tolerance = 8;
   return p;
 }
 

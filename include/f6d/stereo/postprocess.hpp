@@ -35,13 +35,15 @@ struct PostprocessWorkspace {
   AlignedBuffer<std::int32_t> parent;     ///< speckle region union-find parents (w h)
   AlignedBuffer<std::int16_t> planes;     ///< hole filling: 4 planes of w h values
   AlignedBuffer<std::int16_t> rows;       ///< hole filling: 8 row buffers of w values
+  AlignedBuffer<std::uint8_t> planes_i;   ///< hole filling: intensities of the 4 planes
+  AlignedBuffer<std::uint8_t> rows_i;     ///< hole filling: intensities of the row buffers
   AlignedBuffer<std::uint8_t> hole_kind;  ///< hole filling: 0 valid, 1 mismatch, 2 occlusion
   Image<std::int16_t> tmp;                ///< median output
 
   /// Bytes held.
   std::size_t bytes() const noexcept {
     return labels.bytes() + stack.bytes() + sizes.bytes() + parent.bytes() + planes.bytes() +
-           rows.bytes() + hole_kind.bytes() +
+           rows.bytes() + planes_i.bytes() + rows_i.bytes() + hole_kind.bytes() +
            std::size_t(tmp.stride() * tmp.height()) * sizeof(std::int16_t);
   }
 };
@@ -259,6 +261,12 @@ inline void medianFilter3x3(DisparityImage& disp, PostprocessWorkspace& ws) {
   disp.view().copyFrom(ws.tmp.view());
 }
 
+/// How hole filling chooses the disparity of a mismatch.
+enum class MismatchFill {
+  kMedian,           ///< the median of the 8 directional candidates (Hirschmueller 2008)
+  kSimilarIntensity  ///< the median of the candidates whose guide intensity is nearest p's
+};
+
 /// How hole filling treats the pixels without disparity.
 struct HoleFillParams {
   /// Tolerance (pixels) of the consistency test that separates mismatches from occlusions:
@@ -266,6 +274,19 @@ struct HoleFillParams {
   /// lr_tolerance. 0 (exact, the default) keeps the occluded pixels next to a foreground edge
   /// occlusions.
   int lr_tolerance = 0;
+  /// kSimilarIntensity (Mei et al. 2011, Section 2.4, "proper interpolation", made robust):
+  /// of the 8 candidates, those whose guide intensity differs from p's by at most
+  /// intensity_tolerance more than the closest one's are kept and their median taken, so that
+  /// a hole next to a depth edge takes the surface it looks like. Needs the guide image.
+  MismatchFill mismatch = MismatchFill::kMedian;
+  int intensity_tolerance = 8;  ///< grey levels, 0..255
+
+  /// Throws InvalidArgument naming the offending parameter.
+  void validate() const {
+    require(lr_tolerance >= 0, "HoleFillParams: lr_tolerance must be >= 0, got ", lr_tolerance);
+    require(intensity_tolerance >= 0 && intensity_tolerance <= 255,
+            "HoleFillParams: intensity_tolerance must be in [0, 255], got ", intensity_tolerance);
+  }
 };
 
 /// @brief Fills every pixel without disparity (Hirschmueller 2008, Section 4.3).
@@ -276,14 +297,24 @@ struct HoleFillParams {
 /// on the row exceeds the one to its left by more than lr_tolerance (the left image sees
 /// background there that the right image does not), a mismatch otherwise. Then the nearest
 /// valid disparities along 8 directions are collected; an occlusion takes the second lowest
-/// (the background, robust to one outlier), a mismatch the median. Pixels with no valid
-/// disparity in any direction stay invalid.
+/// (the background, robust to one outlier), a mismatch the median (or, with
+/// MismatchFill::kSimilarIntensity, the median of the candidates that look like p in `guide`).
+/// Pixels with no valid disparity in any direction stay invalid.
 /// @param disp  left disparity map, filled in place
 /// @param right right disparity map of the same size, or nullptr
+/// @param guide the left image (same size), needed by MismatchFill::kSimilarIntensity only
+/// Throws InvalidArgument for bad parameters, sizes, or a missing guide.
 inline void fillHoles(DisparityImage& disp, const DisparityImage* right, const HoleFillParams& p,
-                      PostprocessWorkspace& ws) {
-  require(p.lr_tolerance >= 0, "HoleFillParams: lr_tolerance must be >= 0, got ", p.lr_tolerance);
+                      PostprocessWorkspace& ws, ImageView<const std::uint8_t> guide = {}) {
+  p.validate();
   if (right) requireSameSize(disp.view(), right->view(), "fillHoles");
+  const bool similar = p.mismatch == MismatchFill::kSimilarIntensity;
+  if (similar) {
+    require(!guide.empty(), "fillHoles: MismatchFill::kSimilarIntensity needs the guide image");
+    require(guide.width() == disp.width() && guide.height() == disp.height(),
+            "fillHoles: the guide image is ", guide.width(), "x", guide.height(),
+            ", the disparity ", disp.width(), "x", disp.height());
+  }
   const int w = disp.width(), h = disp.height();
   if (w == 0 || h == 0) return;
   const std::size_t n = std::size_t(w) * std::size_t(h);
@@ -291,6 +322,10 @@ inline void fillHoles(DisparityImage& disp, const DisparityImage* right, const H
   ws.hole_kind.reserve(n);
   ws.planes.reserve(4 * n);
   ws.rows.reserve(8 * std::size_t(w));
+  if (similar) {
+    ws.planes_i.reserve(4 * n);
+    ws.rows_i.reserve(8 * std::size_t(w));
+  }
   std::uint8_t* kind = ws.hole_kind.data();
 
   // 1. Classification.
@@ -334,64 +369,116 @@ inline void fillHoles(DisparityImage& disp, const DisparityImage* right, const H
   // 2. Nearest valid disparity along 8 directions. Forward sweep: from the left, up-left, up,
   //    up-right (stored in 4 planes for the holes); backward sweep: from the right,
   //    down-right, down, down-left, combined with the stored four.
+  //    With kSimilarIntensity the guide intensity of each candidate travels with it.
   std::int16_t* planes = ws.planes.data();
+  std::uint8_t* planes_i = similar ? ws.planes_i.data() : nullptr;
   std::int16_t* rb = ws.rows.data();
+  std::uint8_t* ib = similar ? ws.rows_i.data() : nullptr;
   std::int16_t* prev[3] = {rb, rb + w, rb + 2 * w};  // UL, U, UR of the previous row
   std::int16_t* cur[3] = {rb + 3 * w, rb + 4 * w, rb + 5 * w};
-  for (int i = 0; i < 3; ++i) std::fill(prev[i], prev[i] + w, inv);
+  std::uint8_t* prev_i[3] = {ib, ib + w, ib + 2 * w};
+  std::uint8_t* cur_i[3] = {ib + 3 * w, ib + 4 * w, ib + 5 * w};
+  auto swapRows = [&] {
+    for (int i = 0; i < 3; ++i) {
+      std::swap(prev[i], cur[i]);
+      std::swap(prev_i[i], cur_i[i]);
+    }
+  };
+  auto clearRows = [&] {
+    for (int i = 0; i < 3; ++i) {
+      std::fill(prev[i], prev[i] + w, inv);
+      if (similar) std::fill(prev_i[i], prev_i[i] + w, std::uint8_t(0));
+    }
+  };
+  clearRows();
   for (int y = 0; y < h; ++y) {
     const std::int16_t* d = disp.row(y);
+    const std::uint8_t* g = similar ? guide.row(y) : nullptr;
     const std::uint8_t* k = kind + std::size_t(y) * std::size_t(w);
     std::int16_t left = inv;
+    std::uint8_t left_i = 0;
     for (int x = 0; x < w; ++x) {
       if (d[x] != inv) {
         left = d[x];
         cur[0][x] = cur[1][x] = cur[2][x] = d[x];
+        if (similar) left_i = cur_i[0][x] = cur_i[1][x] = cur_i[2][x] = g[x];
         continue;
       }
       cur[0][x] = x > 0 ? prev[0][x - 1] : inv;
       cur[1][x] = prev[1][x];
       cur[2][x] = x + 1 < w ? prev[2][x + 1] : inv;
+      if (similar) {
+        cur_i[0][x] = x > 0 ? prev_i[0][x - 1] : 0;
+        cur_i[1][x] = prev_i[1][x];
+        cur_i[2][x] = x + 1 < w ? prev_i[2][x + 1] : 0;
+      }
       if (k[x]) {
         const std::size_t i = std::size_t(y) * std::size_t(w) + std::size_t(x);
         planes[i] = left;
         planes[n + i] = cur[0][x];
         planes[2 * n + i] = cur[1][x];
         planes[3 * n + i] = cur[2][x];
+        if (similar) {
+          planes_i[i] = left_i;
+          planes_i[n + i] = cur_i[0][x];
+          planes_i[2 * n + i] = cur_i[1][x];
+          planes_i[3 * n + i] = cur_i[2][x];
+        }
       }
     }
-    for (int i = 0; i < 3; ++i) std::swap(prev[i], cur[i]);
+    swapRows();
   }
-  for (int i = 0; i < 3; ++i) std::fill(prev[i], prev[i] + w, inv);
+  clearRows();
   // Backward: prev[0] = from down-right, prev[1] = from down, prev[2] = from down-left.
   for (int y = h - 1; y >= 0; --y) {
     std::int16_t* d = disp.row(y);
+    const std::uint8_t* g = similar ? guide.row(y) : nullptr;
     const std::uint8_t* k = kind + std::size_t(y) * std::size_t(w);
     std::int16_t rightv = inv;
+    std::uint8_t right_i = 0;
     // Filled values must not propagate: keep the original row in the row buffers.
     for (int x = w - 1; x >= 0; --x) {
       const std::int16_t orig = k[x] ? inv : d[x];
       if (orig != inv) {
         rightv = orig;
         cur[0][x] = cur[1][x] = cur[2][x] = orig;
+        if (similar) right_i = cur_i[0][x] = cur_i[1][x] = cur_i[2][x] = g[x];
         continue;
       }
       cur[0][x] = x + 1 < w ? prev[0][x + 1] : inv;
       cur[1][x] = prev[1][x];
       cur[2][x] = x > 0 ? prev[2][x - 1] : inv;
+      if (similar) {
+        cur_i[0][x] = x + 1 < w ? prev_i[0][x + 1] : 0;
+        cur_i[1][x] = prev_i[1][x];
+        cur_i[2][x] = x > 0 ? prev_i[2][x - 1] : 0;
+      }
       if (!k[x]) continue;
       const std::size_t i = std::size_t(y) * std::size_t(w) + std::size_t(x);
       std::int16_t v[8];
       int m = 0;
       const std::int16_t cand[8] = {planes[i], planes[n + i], planes[2 * n + i], planes[3 * n + i],
                                     rightv,    cur[0][x],     cur[1][x],         cur[2][x]};
-      for (std::int16_t c : cand)
-        if (c != inv) v[m++] = c;
+      if (similar && k[x] == 1) {
+        const std::uint8_t cand_i[8] = {planes_i[i],         planes_i[n + i], planes_i[2 * n + i],
+                                        planes_i[3 * n + i], right_i,         cur_i[0][x],
+                                        cur_i[1][x],         cur_i[2][x]};
+        int diff[8], best = 256;
+        for (int c = 0; c < 8; ++c) {
+          diff[c] = std::abs(int(cand_i[c]) - int(g[x]));
+          if (cand[c] != inv) best = std::min(best, diff[c]);
+        }
+        for (int c = 0; c < 8; ++c)
+          if (cand[c] != inv && diff[c] <= best + p.intensity_tolerance) v[m++] = cand[c];
+      } else {
+        for (std::int16_t c : cand)
+          if (c != inv) v[m++] = c;
+      }
       if (m == 0) continue;
       std::sort(v, v + m);
       d[x] = k[x] == 2 ? v[m >= 2 ? 1 : 0] : v[(m - 1) / 2];
     }
-    for (int i = 0; i < 3; ++i) std::swap(prev[i], cur[i]);
+    swapRows();
   }
 }
 

@@ -90,6 +90,7 @@ struct SgmParams {
   /// one, tolerance lr_max_diff), again after speckle removal, and after hole filling.
   bool median = false;
   bool fill_holes = false;  ///< Hirschmueller's hole filling (every pixel gets a disparity)
+  HoleFillParams fill;       ///< how fill_holes fills (the left image is the guide)
   /// Mei et al. 2011's iterative region voting (postprocess.hpp: regionVoting over the cross
   /// supports `voting_support` of the left image) for the pixels left without disparity,
   /// after the median and before hole filling.
@@ -109,6 +110,7 @@ struct SgmParams {
             "SgmParams: lr_max_diff must be finite and <= 1000, got ", lr_max_diff);
     require(speckle_size >= 0, "SgmParams: speckle_size must be >= 0, got ", speckle_size);
     require(speckle_diff >= 0, "SgmParams: speckle_diff must be >= 0, got ", speckle_diff);
+    if (fill_holes) fill.validate();
     if (region_voting) {
       voting.validate();
       voting_support.validate();
@@ -447,7 +449,7 @@ class SemiGlobalMatcher {
     if (final && params_.region_voting)
       regionVoting(disparity, left_, params_.voting_support, params_.voting, voting_ws_);
     if (final && params_.fill_holes) {
-      fillHoles(disparity, &right_disp_, HoleFillParams(), post_);
+      fillHoles(disparity, &right_disp_, params_.fill, post_, left_);
       if (params_.median) medianFilter3x3(disparity, post_);  // smooths the filled values
     }
     timings_.post_ms += detail::msSince(t2);
