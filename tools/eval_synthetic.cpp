@@ -72,6 +72,10 @@ Stereo pipeline on the rendered fisheye intersection, scored against exact groun
                       (same sensor model) instead of the rectified fisheye pair: what the
                       matchers do with the full detail of the virtual camera
   --sgm-fill          SGM hole filling on (default off: unmatched pixels count as errors)
+  --ground-warp       SGM relative to the road: the right image warped by the flat road's
+                      disparity, matched, and the road's disparity added back
+                      (StereoPipeline::Params::ground_warp; any SGM parameters)
+  --ground-warp-margin N  disparities below the road searched with --ground-warp (default 2)
   --ground-shear      SGM census windows of the right image sheared by the disparity gradient
                       of the flat road (pipeline/ground_plane.hpp) wherever the road could be
   --matchers LIST     sgm, zssd or both (default sgm,zssd)
@@ -129,6 +133,8 @@ struct Options {
   bool quiet = false, json = false;
   std::string dump;
   bool ground_shear = false;
+  bool ground_warp = false;
+  int ground_warp_margin = 2;
 };
 
 Options parse(int argc, char** argv) {
@@ -192,6 +198,10 @@ Options parse(int argc, char** argv) {
       o.threads = int(toDouble(a, value()));
     } else if (a == "--ground-shear") {
       o.ground_shear = true;
+    } else if (a == "--ground-warp") {
+      o.ground_warp = true;
+    } else if (a == "--ground-warp-margin") {
+      o.ground_warp_margin = int(toDouble(a, value()));
     } else if (a == "--dump") {
       o.dump = value();
     } else if (a == "--quiet") {
@@ -355,9 +365,13 @@ int main(int argc, char** argv) {
     }
     sgm_params.matcher.sgm.fill_holes = o.sgm_fill;
     sgm_params.ground_shear = o.ground_shear;
+    sgm_params.ground_warp = o.ground_warp;
+    sgm_params.ground_warp_margin = o.ground_warp_margin;
     auto acc_params = pipelineParams<AccurateConfig>(o, ro);
     acc_params.matcher = f6d::presets::accurateSgm();
     acc_params.matcher.sgm.fill_holes = o.sgm_fill;
+    acc_params.ground_warp = o.ground_warp;
+    acc_params.ground_warp_margin = o.ground_warp_margin;
     std::unique_ptr<f6d::StereoPipeline<SgmConfig>> sgm;
     std::unique_ptr<f6d::StereoPipeline<AccurateConfig>> acc;
     std::unique_ptr<f6d::StereoPipeline<ZssdConfig>> zssd;

@@ -58,6 +58,8 @@ struct DenseStereoTraits<stereo::SemiGlobalMatcher<Cost, Paths, I>> {
     Cost cost{};
   };
   static constexpr const char* kName = "sgm";
+  /// Searches the per-column range it is given (negative disparities included).
+  static constexpr bool kSearchesRange = true;
 
   static Matcher make(const Params& p) { return Matcher(p.sgm, p.cost); }
   static void prepare(Matcher&, const stereo::DisparityRange&, ImageView<const std::uint8_t>) {}
@@ -75,6 +77,7 @@ struct DenseStereoTraits<stereo::HierarchicalZssd> {
   using Matcher = stereo::HierarchicalZssd;
   using Params = stereo::HierarchicalZssdParams;
   static constexpr const char* kName = "hierarchical-zssd";
+  static constexpr bool kSearchesRange = false;
 
   static Matcher make(const Params& p) { return Matcher(p); }
   /// The range replaces the parameters' uniform [min_disparity, min + num); the mask makes

@@ -30,13 +30,17 @@
 /// 3. The dense matcher (DenseStereoTraits<DenseStereo>::make), given the range and the left
 ///    valid mask; with Params::ground_shear also the road's disparity field
 ///    (ground_plane.hpp), whose gradient shears the census windows of the right image (SGM
-///    with a census cost only).
+///    with a census cost only); with Params::ground_warp the road's integer disparity g(x, y)
+///    and the residual search range [dmin(x) - margin, dmax(x)) (SGM only).
 /// 4. The triangulator (geometry, T_vehicle_rect, noise model, column tables). The buffers of
 ///    a result object are sized by prepareResult() (or by its first process()).
 ///
 /// Per frame (process()), each stage timed in StereoTimings:
 /// 1. remap:       both images into the rectified pair (fill value outside the lens);
-/// 2. match:       dense left disparity;
+/// 2. match:       dense left disparity; with Params::ground_warp the right image is first
+///                 warped by the road, right_w(x, y) = right(x - g(x, y), y), the matcher
+///                 finds the residual r (0 on the road: its smoothness term, checks and hole
+///                 filling then work relative to the road), and d = r + g(x - round(r), y);
 /// 3. mask:        disparities of pixels outside the left valid mask, or whose right bilinear
 ///                 footprint (columns floor(x - d) and floor(x - d) + 1) leaves the right valid
 ///                 mask, become invalid: invalid lens regions stay invalid through stereo;
@@ -50,12 +54,14 @@
 /// result object (tested with a counting allocator); matcherWorkspaceBytes() reports the
 /// matcher's working memory.
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <type_traits>
 #include <utility>
+#include <vector>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -221,6 +227,14 @@ class StereoPipeline {
     /// about 75 ms more per 1628 x 400 frame). SGM with a census cost only (InvalidArgument
     /// otherwise).
     bool ground_shear = false;
+    /// Match relative to the road (see the file comment, per frame 2): the right image is
+    /// warped by the road's integer disparity so that the road has disparity 0 and the matcher's
+    /// penalties, consistency checks and hole filling favour the road plane instead of
+    /// fronto-parallel surfaces (docs/pipeline.md). `ground_warp_margin` disparities below the
+    /// road are searched as well (a road lower than `ground`). SGM only, not together with
+    /// ground_shear (InvalidArgument otherwise).
+    bool ground_warp = false;
+    int ground_warp_margin = 2;
     GroundPlane ground{};
     double ground_max_range = 200.0;  ///< m
   };
@@ -240,6 +254,33 @@ class StereoPipeline {
         triangulator_(rect_.geometry(), rect_.T_vehicle_rect(), params_.triangulation,
                       rect_.size()) {
     const auto t0 = std::chrono::steady_clock::now();
+    if (params_.ground_warp) {
+      require(!params_.ground_shear,
+              "StereoPipeline: ground_warp and ground_shear cannot be combined (the warp already "
+              "aligns the road)");
+      require(MatcherTraits::kSearchesRange, "StereoPipeline: ground_warp needs SGM (the matcher is '",
+              MatcherTraits::kName, "')");
+      require(params_.ground_warp_margin >= 0 && params_.ground_warp_margin <= 64,
+              "StereoPipeline: ground_warp_margin must be in [0, 64], got ",
+              params_.ground_warp_margin);
+      groundDisparity(rect_.geometry(), rect_.T_vehicle_rect(), rect_.size(), params_.ground,
+                      params_.ground_max_range, ground_);
+      const int W = rect_.size().width, H = rect_.size().height;
+      warp_.resize(W, H);
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+          const float g = ground_.disparity(x, y);
+          warp_(x, y) = std::isfinite(g) ? std::int16_t(std::lround(g)) : std::int16_t(0);
+        }
+      std::vector<int> lo(static_cast<std::size_t>(W)), hi(static_cast<std::size_t>(W));
+      for (int x = 0; x < W; ++x) {
+        lo[std::size_t(x)] = range_.dmin(x) - params_.ground_warp_margin;
+        hi[std::size_t(x)] = range_.dmax(x);
+      }
+      range_ = stereo::DisparityRange::perColumn(std::move(lo), std::move(hi));
+      warped_right_.resize(W, H);
+      warped_right_.fill(0);
+    }
     if (params_.ground_shear) {
       if constexpr (detail::HasRightShear<DenseStereo>::value) {
         groundDisparity(rect_.geometry(), rect_.T_vehicle_rect(), rect_.size(), params_.ground,
@@ -274,7 +315,13 @@ class StereoPipeline {
     prepareResult(out);
     rect_.remap(left, right, out.left.view(), out.right.view(), params_.fill);
     const auto t1 = Clock::now();
-    MatcherTraits::compute(matcher_, out.left, out.right, range_, out.disparity);
+    if (params_.ground_warp) {
+      warpRight(out.right);
+      MatcherTraits::compute(matcher_, out.left, warped_right_, range_, out.disparity);
+      unwarpDisparity(out.disparity);
+    } else {
+      MatcherTraits::compute(matcher_, out.left, out.right, range_, out.disparity);
+    }
     const auto t2 = Clock::now();
     maskDisparity(out.disparity);
     const auto t3 = Clock::now();
@@ -339,8 +386,13 @@ class StereoPipeline {
   const DisparityTriangulator<Geometry>& triangulator() const noexcept { return triangulator_; }
   /// Left rectified frame -> vehicle frame.
   const Eigen::Isometry3d& T_vehicle_rect() const noexcept { return rect_.T_vehicle_rect(); }
-  /// The road's disparity field (empty unless Params::ground_shear).
+  /// The road's disparity field (empty unless Params::ground_shear or ground_warp).
   const GroundDisparity& ground() const noexcept { return ground_; }
+  /// The road's integer disparity g(x, y) of Params::ground_warp (0 where there is no road
+  /// within ground_max_range; empty without ground_warp).
+  ImageView<const std::int16_t> groundWarp() const noexcept { return warp_.view(); }
+  /// The right rectified image warped by groundWarp() of the last frame (ground_warp only).
+  ImageView<const std::uint8_t> warpedRight() const noexcept { return warped_right_.view(); }
   /// Frames processed so far.
   std::uint64_t frames() const noexcept { return frames_; }
   /// Wall time of the construction (rectification tables, ranges, matcher set-up), ms.
@@ -362,6 +414,46 @@ class StereoPipeline {
                                           const DisparityRangeOptions& o) {
     return stereo::rangeFromMinDistance(rect.geometry(), rect.size().width, o.min_distance, 0,
                                         o.margin, o.max_disparities);
+  }
+
+  /// Params::ground_warp: right_w(x, y) = right(clamp(x - g(x, y)), y).
+  void warpRight(ImageView<const std::uint8_t> right) {
+    const int W = right.width(), H = right.height();
+    parallelForRange(
+        0, H,
+        [&](int y0, int y1) {
+          for (int y = y0; y < y1; ++y) {
+            const std::uint8_t* src = right.row(y);
+            const std::int16_t* g = warp_.row(y);
+            std::uint8_t* dst = warped_right_.row(y);
+            for (int x = 0; x < W; ++x) dst[x] = src[std::clamp(x - int(g[x]), 0, W - 1)];
+          }
+        },
+        8);
+  }
+
+  /// Params::ground_warp: residual r -> d = r + g(x - round(r), y) (the left pixel x with
+  /// residual r met the warped right pixel x - r, which shows right(x - r - g(x - r))).
+  void unwarpDisparity(stereo::DisparityImage& disp) const {
+    const int W = disp.width(), H = disp.height();
+    parallelForRange(
+        0, H,
+        [&](int y0, int y1) {
+          for (int y = y0; y < y1; ++y) {
+            std::int16_t* d = disp.row(y);
+            const std::int16_t* g = warp_.row(y);
+            for (int x = 0; x < W; ++x) {
+              if (d[x] == stereo::kInvalidDisparity) continue;
+              const int r = int(d[x]);
+              const int ri = r >= 0 ? (r + stereo::kDisparityScale / 2) >> stereo::kDisparityFracBits
+                                    : -((-r + stereo::kDisparityScale / 2 - 1) >>
+                                        stereo::kDisparityFracBits);
+              const int xw = std::clamp(x - ri, 0, W - 1);
+              d[x] = std::int16_t(r + int(g[xw]) * stereo::kDisparityScale);
+            }
+          }
+        },
+        8);
   }
 
   /// Stage 3 (see the file comment).
@@ -399,6 +491,8 @@ class StereoPipeline {
   stereo::DisparityRange range_;
   DenseStereo matcher_;
   GroundDisparity ground_;  // the shear field the matcher's cost refers to (not moved)
+  Image<std::int16_t> warp_;          // ground_warp: g(x, y)
+  Image<std::uint8_t> warped_right_;  // ground_warp: the warped right image (reused)
   DisparityTriangulator<Geometry> triangulator_;
   Result result_;
   std::uint64_t frames_ = 0;
