@@ -539,6 +539,12 @@ TEST_CASE("no allocation per frame (SGM, ZSSD, planar)") {
     f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
     CHECK(run(pipe) == 0);
   }
+  {
+    auto p = smallParams<SgmConfig>();
+    p.ground_warp = true;
+    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    CHECK(run(pipe) == 0);
+  }
   // The counter does count.
   CHECK(countAllocations([] {
           std::vector<int> v(100);
@@ -721,4 +727,87 @@ TEST_CASE("ground_shear: the road's field from the rig, used by the census SGM; 
   pz.ground_shear = true;
   CHECK_THROWS_WITH(f6d::StereoPipeline<ZssdConfig>(f.rig, pz),
                     Catch::Contains("ground_shear needs SGM with a census cost"));
+}
+
+TEST_CASE("ground_warp: right image warped by the road, residual matched, road disparity added back") {
+  const Fixture& f = fixture();
+  auto p = smallParams<SgmConfig>();
+  p.ground_warp = true;
+  const int saved = f6d::numThreads();
+  f6d::StereoFrameResult r[2];
+  for (int t : {1, 2}) {
+    f6d::setNumThreads(t);
+    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    pipe.process(f.frame.left, f.frame.right, r[t - 1]);
+    if (t != 1) continue;
+    const int W = pipe.size().width, H = pipe.size().height;
+    // g = round(road disparity of the rig), 0 where there is no road.
+    f6d::GroundDisparity expected;
+    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), f6d::GroundPlane(),
+                         p.ground_max_range, expected);
+    const auto g = pipe.groundWarp();
+    REQUIRE(g.width() == W);
+    REQUIRE(g.height() == H);
+    long road = 0, bad_g = 0, bad_w = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const float e = expected.disparity(x, y);
+        const int ge = std::isfinite(e) ? int(std::lround(e)) : 0;
+        road += ge > 0;
+        bad_g += g(x, y) != ge;
+        const int src = std::clamp(x - int(g(x, y)), 0, W - 1);
+        bad_w += pipe.warpedRight()(x, y) != r[0].right(src, y);
+      }
+    CHECK(road > long(W) * H / 5);
+    CHECK(bad_g == 0);
+    CHECK(bad_w == 0);
+    // The residual range: margin disparities below the plain range.
+    const auto plain_range = f6d::stereo::rangeFromMinDistance(
+        pipe.geometry(), W, p.range.min_distance, 0, p.range.margin, p.range.max_disparities);
+    for (int x = 0; x < W; ++x) {
+      REQUIRE(pipe.disparityRange().dmin(x) == plain_range.dmin(x) - p.ground_warp_margin);
+      REQUIRE(pipe.disparityRange().dmax(x) == plain_range.dmax(x));
+    }
+    // The same matcher on (left, warped right) gives the residual r; the pipeline's disparity
+    // is r + g(x - round(r)) wherever it kept one.
+    auto matcher = f6d::DenseStereoTraits<SgmConfig::DenseStereo>::make(p.matcher);
+    f6d::stereo::DisparityImage res;
+    matcher.compute(r[0].left, pipe.warpedRight(), pipe.disparityRange(), res);
+    long kept = 0, wrong = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const std::int16_t d = r[0].disparity.raw(x, y);
+        if (d == f6d::stereo::kInvalidDisparity) continue;
+        ++kept;
+        const int rr = res.raw(x, y);
+        if (rr == f6d::stereo::kInvalidDisparity) {
+          ++wrong;
+          continue;
+        }
+        const int ri = int(std::floor((rr + 8) / 16.0));  // round half up, as the pipeline
+        const int xw = std::clamp(x - ri, 0, W - 1);
+        wrong += d != rr + 16 * g(xw, y);
+      }
+    CHECK(kept > long(W) * H / 2);
+    CHECK(wrong == 0);
+  }
+  f6d::setNumThreads(saved);
+  long differ = 0;
+  for (int y = 0; y < r[0].disparity.height(); ++y)
+    for (int x = 0; x < r[0].disparity.width(); ++x)
+      differ += r[0].disparity.raw(x, y) != r[1].disparity.raw(x, y);
+  CHECK(differ == 0);
+  // Refused: ZSSD (no per-column search), together with ground_shear, a bad margin.
+  auto pz = smallParams<ZssdConfig>();
+  pz.ground_warp = true;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<ZssdConfig>(f.rig, pz),
+                    Catch::Contains("ground_warp needs SGM"));
+  auto both = p;
+  both.ground_shear = true;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, both),
+                    Catch::Contains("ground_warp and ground_shear cannot be combined"));
+  auto bad = p;
+  bad.ground_warp_margin = -1;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, bad),
+                    Catch::Contains("ground_warp_margin must be in [0, 64]"));
 }

@@ -9,7 +9,7 @@
 // SGM bad-1 18.8 % (density 90.0 %), mean |e| 0.48 px, relative depth error at 25-35 m in the
 // central 60 degrees mean 4.95 % / median 3.2 % (0.5 px model: 9.6 %); ZSSD bad-1 31.1 %
 // (density 79.7 %), depth mean 6.5 % / median 3.3 %. Seeds 1,2 and 5,6 gave the same to
-// within 0.4 points.
+// within 0.4 points. The third case adds StereoPipeline::Params::ground_warp (see there).
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -31,7 +31,7 @@ using ZssdPipeline = f6d::StereoPipeline<f6d::presets::CylindricalZssd>;
 using Evaluator = f6d::SyntheticStereoEvaluator<f6d::CylindricalStereo<double>>;
 
 struct Scores {
-  std::vector<f6d::BandScores> sgm, zssd;
+  std::vector<f6d::BandScores> sgm, zssd, warp;
 };
 
 const Scores& scores() {
@@ -48,9 +48,12 @@ const Scores& scores() {
     pz.matcher = f6d::presets::rectifiedFisheyeZssd();
     SgmPipeline sgm(rect, ps);
     ZssdPipeline zssd(rect, pz);
+    SgmPipeline::Params pw = ps;
+    pw.ground_warp = true;
+    SgmPipeline warp(rect, pw);
     Evaluator es(rect.geometry(), rect.validMask(f6d::StereoSide::kLeft),
                  rect.validMask(f6d::StereoSide::kRight), true);
-    Evaluator ez = es;
+    Evaluator ez = es, ew = es;
     f6d::StereoFrameResult res;
     for (std::uint32_t seed : {3u, 4u}) {
       f6d::sim::IntersectionOptions io;
@@ -70,9 +73,11 @@ const Scores& scores() {
         es.add(res.disparity, res.range, gt);
         zssd.process(frame.left, frame.right, res);
         ez.add(res.disparity, res.range, gt);
+        warp.process(frame.left, frame.right, res);
+        ew.add(res.disparity, res.range, gt);
       }
     }
-    return Scores{es.scores(), ez.scores()};
+    return Scores{es.scores(), ez.scores(), ew.scores()};
   }();
   return s;
 }
@@ -121,4 +126,25 @@ TEST_CASE("synthetic fisheye intersection: hierarchical ZSSD accuracy (half reso
   // The global method is the more accurate one (paper Section 6.1: "SGM yields better results").
   CHECK(s.sgm[0].disparity.bad1Rate() < all.disparity.bad1Rate());
   CHECK(s.sgm[0].disparity.density() > all.disparity.density());
+}
+
+TEST_CASE("synthetic fisheye intersection: SGM relative to the road (ground_warp, half resolution)") {
+  // Measured: bad-1 12.6 % (density 94.8 %; without the warp 19.7 %), 0-30 degrees 6.5 %
+  // (19.7 %); depth at 25-35 m in the central 60 degrees mean 5.5 % / median 3.7 %.
+  const Scores& s = scores();
+  print("warp", s.warp);
+  REQUIRE(s.warp.size() == 4);
+  const f6d::BandScores& all = s.warp[0];
+  const f6d::BandScores& centre = s.warp[1];
+  CHECK(all.disparity.scored == s.sgm[0].disparity.scored);
+  CHECK(all.disparity.bad1Rate() <= 0.14);
+  CHECK(all.disparity.density() >= 0.93);
+  CHECK(centre.disparity.bad1Rate() <= 0.08);
+  // The road prior helps most where the road is (the centre), and helps overall.
+  CHECK(centre.disparity.bad1Rate() < 0.5 * s.sgm[1].disparity.bad1Rate());
+  CHECK(all.disparity.bad1Rate() < s.sgm[0].disparity.bad1Rate() - 0.05);
+  // Depth at 30 m in the central 60 degrees stays within the paper's figure.
+  CHECK(centre.depth.scored > 20000);
+  CHECK(centre.depth.mean() <= 0.06);
+  CHECK(centre.depth.median() <= 0.045);
 }

@@ -75,7 +75,10 @@ Stereo pipeline on the rendered fisheye intersection, scored against exact groun
   --ground-warp       SGM relative to the road: the right image warped by the flat road's
                       disparity, matched, and the road's disparity added back
                       (StereoPipeline::Params::ground_warp; any SGM parameters)
-  --ground-warp-margin N  disparities below the road searched with --ground-warp (default 2)
+  --ground-warp-margin N  disparities below the road searched with --ground-warp (default 8)
+  --ground-error P,H  the road plane assumed by --ground-warp / --ground-shear is tilted by P
+                      degrees about the vehicle's x axis and raised by H m (default 0,0): how
+                      the road prior copes with pitching and bumps
   --ground-shear      SGM census windows of the right image sheared by the disparity gradient
                       of the flat road (pipeline/ground_plane.hpp) wherever the road could be
   --matchers LIST     sgm, zssd or both (default sgm,zssd)
@@ -134,7 +137,8 @@ struct Options {
   std::string dump;
   bool ground_shear = false;
   bool ground_warp = false;
-  int ground_warp_margin = 2;
+  int ground_warp_margin = 8;
+  double ground_pitch_deg = 0, ground_height = 0;  // error of the assumed road plane
 };
 
 Options parse(int argc, char** argv) {
@@ -200,6 +204,12 @@ Options parse(int argc, char** argv) {
       o.ground_shear = true;
     } else if (a == "--ground-warp") {
       o.ground_warp = true;
+    } else if (a == "--ground-error") {
+      const std::string v = value();
+      const auto c = v.find(',');
+      if (c == std::string::npos) usageError("--ground-error: PITCH_DEG,HEIGHT_M");
+      o.ground_pitch_deg = toDouble(a, v.substr(0, c).c_str());
+      o.ground_height = toDouble(a, v.substr(c + 1).c_str());
     } else if (a == "--ground-warp-margin") {
       o.ground_warp_margin = int(toDouble(a, value()));
     } else if (a == "--dump") {
@@ -367,11 +377,17 @@ int main(int argc, char** argv) {
     sgm_params.ground_shear = o.ground_shear;
     sgm_params.ground_warp = o.ground_warp;
     sgm_params.ground_warp_margin = o.ground_warp_margin;
+    {
+      const double t = o.ground_pitch_deg * 3.14159265358979323846 / 180.0;
+      sgm_params.ground.normal = Eigen::Vector3d(0.0, std::cos(t), -std::sin(t));
+      sgm_params.ground.offset = o.ground_height;
+    }
     auto acc_params = pipelineParams<AccurateConfig>(o, ro);
     acc_params.matcher = f6d::presets::accurateSgm();
     acc_params.matcher.sgm.fill_holes = o.sgm_fill;
     acc_params.ground_warp = o.ground_warp;
     acc_params.ground_warp_margin = o.ground_warp_margin;
+    acc_params.ground = sgm_params.ground;
     std::unique_ptr<f6d::StereoPipeline<SgmConfig>> sgm;
     std::unique_ptr<f6d::StereoPipeline<AccurateConfig>> acc;
     std::unique_ptr<f6d::StereoPipeline<ZssdConfig>> zssd;

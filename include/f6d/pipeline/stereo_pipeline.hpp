@@ -234,7 +234,7 @@ class StereoPipeline {
     /// road are searched as well (a road lower than `ground`). SGM only, not together with
     /// ground_shear (InvalidArgument otherwise).
     bool ground_warp = false;
-    int ground_warp_margin = 2;
+    int ground_warp_margin = 8;
     GroundPlane ground{};
     double ground_max_range = 200.0;  ///< m
   };
