@@ -70,6 +70,9 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
   --hfov DEG, --vfov DEG   rectified field of view (default 150 x 25)
   --min-distance M         nearest distance to match (m, default 2.5): the per-column disparity
                            range follows from it and the geometry; --dmax caps it
+  --ground-warp            SGM relative to the road: the right image warped by the disparity
+                           of the rig's road plane (vehicle frame y = 0), matched, and the
+                           road's disparity added back (StereoPipeline::Params::ground_warp)
   --ply-frame F            rectified (default: x right, y down, z forward) or vehicle (the
                            rig's mounting: x left, y up, z forward)
   With a rig and no --preset the fisheye parameters are used (census center-symmetric 11x11,
@@ -139,6 +142,7 @@ struct Options {
   std::string rectify = "cylindrical", ply_frame = "rectified";
   Size rect_size{1628, 400};
   double hfov = 150.0, vfov = 25.0, min_distance = 2.5;
+  bool ground_warp = false;
   // Point cloud.
   std::string ply;
   bool no_ply = false, ascii = false;
@@ -336,6 +340,8 @@ Options parse(int argc, char** argv) {
       o.vfov = toDouble("--vfov", value());
     } else if (a == "--min-distance") {
       o.min_distance = toDouble("--min-distance", value());
+    } else if (a == "--ground-warp") {
+      o.ground_warp = true;
     } else if (a == "--ply-frame") {
       o.ply_frame = value();
       if (o.ply_frame != "rectified" && o.ply_frame != "vehicle")
@@ -387,7 +393,11 @@ Options parse(int argc, char** argv) {
                  ": with a rig use census, census-cs, census-mean or "
                  "census+gradient");
     if (o.paths == 4) usageError("--paths 4: with a rig use 8 or 16");
+    if (o.ground_warp && o.matcher == "zssd")
+      usageError("--ground-warp: needs --matcher sgm");
   } else {
+    if (o.ground_warp)
+      usageError("--ground-warp needs a rig (the road plane is the rig's vehicle frame y = 0)");
     if (o.rectify != "cylindrical" || o.ply_frame != "rectified")
       usageError("--rectify and --ply-frame need a rig (--rig, --opencv-rig or --ros-info)");
     if ((o.focal != 0.0) != (o.baseline != 0.0))
@@ -539,6 +549,7 @@ void runPipeline(const Options& o, const StereoRig<typename Config::Camera>& rig
   p.range.min_distance = o.min_distance;
   p.range.max_disparities = o.dmax_set ? o.dmax : 0;
   p.matcher = mp;
+  p.ground_warp = o.ground_warp;
   p.triangulation.max_range = float(o.max_range);
   Pipeline pipeline(rig, p);
   StereoFrameResult res;

@@ -56,6 +56,9 @@ RIG
   expect 2 "--paths" "$S" a.png b.png --paths 5
   expect 2 "--ply without a rig" "$S" a.png b.png --ply x.ply
   expect 2 "give one of" "$S" a.png b.png --rig a.yaml --opencv-rig b.yml
+  expect 2 "ground-warp needs a rig" "$S" a.png b.png --ground-warp
+  expect 2 "ground-warp: needs --matcher sgm" "$S" a.png b.png --rig a.yaml --ground-warp \
+    --matcher zssd
   if [ -f "$mb/im2.png" ]; then
     expect 1 "differ in size" "$S" "$mb/im2.png" "$data/middlebury_v2/tsukuba/im6.png"
     expect 1 "garbage.yaml" "$S" "$mb/im2.png" "$mb/im6.png" --rig garbage.yaml
@@ -92,6 +95,12 @@ demo)
   a=$(ply_vertices tool.ply) b=$(ply_vertices demo/cloud_sgm.ply)
   [ -n "$a" ] && [ "$a" = "$b" ] || fail "cloud sizes differ: tool $a, demo $b"
   echo "ok: disparity identical to the demo's, $a points"
+  # Matching relative to the road: runs, writes everything, and changes the disparity.
+  "$S" demo/left.png demo/right.png --rig demo/rig.yaml -o warp --size 814x200 --ground-warp \
+    --no-ply || fail "f6d-stereo --ground-warp"
+  [ -s warp.pfm ] || fail "warp.pfm not written"
+  if cmp -s warp.pfm tool.pfm; then fail "--ground-warp changed nothing"; fi
+  echo "ok: --ground-warp"
   ;;
 ros)
   [ -f "$ros/left.yaml" ] || { echo "skipped: $ros missing"; exit 77; }
@@ -130,6 +139,13 @@ synthetic)
     --ground-shear --json >shear.txt || fail "f6d-eval-synthetic --ground-shear"
   "$bin/f6d-eval-synthetic" --scale 0.5 --seeds 3 --times 0.8 --matchers sgm --quiet \
     --params accurate --sgm-fill --json >acc.txt || fail "f6d-eval-synthetic --params accurate"
+  "$bin/f6d-eval-synthetic" --scale 0.5 --seeds 3 --times 0.8 --matchers sgm --quiet \
+    --ground-warp --json >warp.txt || fail "f6d-eval-synthetic --ground-warp"
+  warp=$(bad1 warp.txt)
+  [ -n "$warp" ] || fail "no SGM bad1 in the JSON of --ground-warp"
+  awk -v a="$own" -v w="$warp" 'BEGIN { exit !(w < a - 0.03) }' ||
+    fail "bad-1: census $own, --ground-warp $warp (expected at least 3 points fewer)"
+  echo "ok: bad-1 census $own, relative to the road $warp"
   shear=$(bad1 shear.txt) acc=$(bad1 acc.txt)
   [ -n "$shear" ] && [ -n "$acc" ] || fail "no SGM bad1 in the JSON of --ground-shear / accurate"
   awk -v a="$own" -v s="$shear" -v c="$acc" 'BEGIN { exit !(s < a && c < a) }' ||
