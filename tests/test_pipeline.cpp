@@ -769,7 +769,7 @@ TEST_CASE("ground_warp: right image warped by the road, residual matched, road d
       REQUIRE(pipe.disparityRange().dmax(x) == plain_range.dmax(x));
     }
     // The same matcher on (left, warped right) gives the residual r; the pipeline's disparity
-    // is r + g(x - round(r)) wherever it kept one.
+    // is r + g(x - round(r)) (at least the plain range's dmin) wherever it kept one.
     auto matcher = f6d::DenseStereoTraits<SgmConfig::DenseStereo>::make(p.matcher);
     f6d::stereo::DisparityImage res;
     matcher.compute(r[0].left, pipe.warpedRight(), pipe.disparityRange(), res);
@@ -786,7 +786,8 @@ TEST_CASE("ground_warp: right image warped by the road, residual matched, road d
         }
         const int ri = int(std::floor((rr + 8) / 16.0));  // round half up, as the pipeline
         const int xw = std::clamp(x - ri, 0, W - 1);
-        wrong += d != rr + 16 * g(xw, y);
+        // Never below the plain range (beyond infinity where there is no road).
+        wrong += d != std::max(rr + 16 * g(xw, y), 16 * plain_range.dmin(x));
       }
     CHECK(kept > long(W) * H / 2);
     CHECK(wrong == 0);

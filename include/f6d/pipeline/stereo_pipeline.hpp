@@ -40,7 +40,8 @@
 /// 2. match:       dense left disparity; with Params::ground_warp the right image is first
 ///                 warped by the road, right_w(x, y) = right(x - g(x, y), y), the matcher
 ///                 finds the residual r (0 on the road: its smoothness term, checks and hole
-///                 filling then work relative to the road), and d = r + g(x - round(r), y);
+///                 filling then work relative to the road), and d = r + g(x - round(r), y),
+///                 at least the plain range's dmin(x) (nothing lies beyond infinity);
 /// 3. mask:        disparities of pixels outside the left valid mask, or whose right bilinear
 ///                 footprint (columns floor(x - d) and floor(x - d) + 1) leaves the right valid
 ///                 mask, become invalid: invalid lens regions stay invalid through stereo;
@@ -273,7 +274,9 @@ class StereoPipeline {
           warp_(x, y) = std::isfinite(g) ? std::int16_t(std::lround(g)) : std::int16_t(0);
         }
       std::vector<int> lo(static_cast<std::size_t>(W)), hi(static_cast<std::size_t>(W));
+      warp_dmin_.assign(static_cast<std::size_t>(W), 0);
       for (int x = 0; x < W; ++x) {
+        warp_dmin_[std::size_t(x)] = range_.dmin(x) * stereo::kDisparityScale;
         lo[std::size_t(x)] = range_.dmin(x) - params_.ground_warp_margin;
         hi[std::size_t(x)] = range_.dmax(x);
       }
@@ -449,7 +452,9 @@ class StereoPipeline {
                                     : -((-r + stereo::kDisparityScale / 2 - 1) >>
                                         stereo::kDisparityFracBits);
               const int xw = std::clamp(x - ri, 0, W - 1);
-              d[x] = std::int16_t(r + int(g[xw]) * stereo::kDisparityScale);
+              // Below the plain range (beyond infinity where there is no road): its bound.
+              d[x] = std::int16_t(
+                  std::max(r + int(g[xw]) * stereo::kDisparityScale, warp_dmin_[std::size_t(x)]));
             }
           }
         },
@@ -492,6 +497,7 @@ class StereoPipeline {
   DenseStereo matcher_;
   GroundDisparity ground_;  // the shear field the matcher's cost refers to (not moved)
   Image<std::int16_t> warp_;          // ground_warp: g(x, y)
+  std::vector<int> warp_dmin_;        // ground_warp: the plain range's dmin(x) (1/16 px)
   Image<std::uint8_t> warped_right_;  // ground_warp: the warped right image (reused)
   DisparityTriangulator<Geometry> triangulator_;
   Result result_;
