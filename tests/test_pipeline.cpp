@@ -20,6 +20,7 @@
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
 #include "f6d/pipeline/synthetic_eval.hpp"
+#include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/sim/renderer.hpp"
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scenes.hpp"
@@ -729,7 +730,86 @@ TEST_CASE("ground_shear: the road's field from the rig, used by the census SGM; 
                     Catch::Contains("ground_shear needs SGM with a census cost"));
 }
 
-TEST_CASE("ground_warp: right image warped by the road, residual matched, road disparity added back") {
+namespace {
+/// The ground_warp checks of one configuration (see the test case below).
+template <class Config>
+void checkGroundWarp(const Fixture& f, const typename f6d::StereoPipeline<Config>::Params& p,
+                     f6d::StereoFrameResult& out, bool expect_in_cost) {
+  f6d::StereoPipeline<Config> pipe(f.rig, p);
+  pipe.process(f.frame.left, f.frame.right, out);
+  CHECK(pipe.groundWarpInCost() == expect_in_cost);
+  const int W = pipe.size().width, H = pipe.size().height;
+  // g = round(road disparity of the rig), 0 where there is no road.
+  f6d::GroundDisparity expected;
+  f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), f6d::GroundPlane(),
+                       p.ground_max_range, expected);
+  const auto g = pipe.groundWarp();
+  REQUIRE(g.width() == W);
+  REQUIRE(g.height() == H);
+  long road = 0, bad_g = 0, bad_w = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const float e = expected.disparity(x, y);
+      const int ge = std::isfinite(e) ? int(std::lround(e)) : 0;
+      road += ge > 0;
+      bad_g += g(x, y) != ge;
+      if (!expect_in_cost) {
+        const int src = std::clamp(x - int(g(x, y)), 0, W - 1);
+        bad_w += pipe.warpedRight()(x, y) != out.right(src, y);
+      }
+    }
+  CHECK(road > long(W) * H / 5);
+  CHECK(bad_g == 0);
+  CHECK(bad_w == 0);
+  if (expect_in_cost) CHECK(pipe.warpedRight().empty());
+  // The residual range: margin disparities below the plain range.
+  const auto plain_range = f6d::stereo::rangeFromMinDistance(
+      pipe.geometry(), W, p.range.min_distance, 0, p.range.margin, p.range.max_disparities);
+  for (int x = 0; x < W; ++x) {
+    REQUIRE(pipe.disparityRange().dmin(x) == plain_range.dmin(x) - p.ground_warp_margin);
+    REQUIRE(pipe.disparityRange().dmax(x) == plain_range.dmax(x));
+  }
+  // The same matcher, by hand, on (left, warped right) or with the cost's column shift, gives
+  // the residual r; the pipeline's disparity is r + g(x - round(r)) (at least the plain
+  // range's dmin) wherever it kept one.
+  auto matcher = f6d::DenseStereoTraits<typename Config::DenseStereo>::make(p.matcher);
+  f6d::stereo::DisparityImage res;
+  if constexpr (f6d::detail::HasRightColumnShift<typename Config::DenseStereo>::value) {
+    REQUIRE(expect_in_cost);
+    matcher.cost().setRightColumnShift(g);
+    matcher.compute(out.left, out.right, pipe.disparityRange(), res);
+  } else {
+    REQUIRE(!expect_in_cost);
+    matcher.compute(out.left, pipe.warpedRight(), pipe.disparityRange(), res);
+  }
+  long kept = 0, wrong = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const std::int16_t d = out.disparity.raw(x, y);
+      if (d == f6d::stereo::kInvalidDisparity) continue;
+      ++kept;
+      const int rr = res.raw(x, y);
+      if (rr == f6d::stereo::kInvalidDisparity) {
+        ++wrong;
+        continue;
+      }
+      const int ri = int(std::floor((rr + 8) / 16.0));  // round half up, as the pipeline
+      const int xw = std::clamp(x - ri, 0, W - 1);
+      // Never below the plain range (beyond infinity where there is no road).
+      wrong += d != std::max(rr + 16 * g(xw, y), 16 * plain_range.dmin(x));
+    }
+  CHECK(kept > long(W) * H / 2);
+  CHECK(wrong == 0);
+}
+
+struct MiConfig {
+  using Camera = f6d::Equidistant<double>;
+  using Virtual = f6d::Cylindrical<double>;
+  using DenseStereo = f6d::stereo::SemiGlobalMatcher<f6d::stereo::MutualInformationCost, 8>;
+};
+}  // namespace
+
+TEST_CASE("ground_warp: matched relative to the road, the road's disparity added back") {
   const Fixture& f = fixture();
   auto p = smallParams<SgmConfig>();
   p.ground_warp = true;
@@ -737,60 +817,14 @@ TEST_CASE("ground_warp: right image warped by the road, residual matched, road d
   f6d::StereoFrameResult r[2];
   for (int t : {1, 2}) {
     f6d::setNumThreads(t);
-    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
-    pipe.process(f.frame.left, f.frame.right, r[t - 1]);
-    if (t != 1) continue;
-    const int W = pipe.size().width, H = pipe.size().height;
-    // g = round(road disparity of the rig), 0 where there is no road.
-    f6d::GroundDisparity expected;
-    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), f6d::GroundPlane(),
-                         p.ground_max_range, expected);
-    const auto g = pipe.groundWarp();
-    REQUIRE(g.width() == W);
-    REQUIRE(g.height() == H);
-    long road = 0, bad_g = 0, bad_w = 0;
-    for (int y = 0; y < H; ++y)
-      for (int x = 0; x < W; ++x) {
-        const float e = expected.disparity(x, y);
-        const int ge = std::isfinite(e) ? int(std::lround(e)) : 0;
-        road += ge > 0;
-        bad_g += g(x, y) != ge;
-        const int src = std::clamp(x - int(g(x, y)), 0, W - 1);
-        bad_w += pipe.warpedRight()(x, y) != r[0].right(src, y);
-      }
-    CHECK(road > long(W) * H / 5);
-    CHECK(bad_g == 0);
-    CHECK(bad_w == 0);
-    // The residual range: margin disparities below the plain range.
-    const auto plain_range = f6d::stereo::rangeFromMinDistance(
-        pipe.geometry(), W, p.range.min_distance, 0, p.range.margin, p.range.max_disparities);
-    for (int x = 0; x < W; ++x) {
-      REQUIRE(pipe.disparityRange().dmin(x) == plain_range.dmin(x) - p.ground_warp_margin);
-      REQUIRE(pipe.disparityRange().dmax(x) == plain_range.dmax(x));
-    }
-    // The same matcher on (left, warped right) gives the residual r; the pipeline's disparity
-    // is r + g(x - round(r)) (at least the plain range's dmin) wherever it kept one.
-    auto matcher = f6d::DenseStereoTraits<SgmConfig::DenseStereo>::make(p.matcher);
-    f6d::stereo::DisparityImage res;
-    matcher.compute(r[0].left, pipe.warpedRight(), pipe.disparityRange(), res);
-    long kept = 0, wrong = 0;
-    for (int y = 0; y < H; ++y)
-      for (int x = 0; x < W; ++x) {
-        const std::int16_t d = r[0].disparity.raw(x, y);
-        if (d == f6d::stereo::kInvalidDisparity) continue;
-        ++kept;
-        const int rr = res.raw(x, y);
-        if (rr == f6d::stereo::kInvalidDisparity) {
-          ++wrong;
-          continue;
-        }
-        const int ri = int(std::floor((rr + 8) / 16.0));  // round half up, as the pipeline
-        const int xw = std::clamp(x - ri, 0, W - 1);
-        // Never below the plain range (beyond infinity where there is no road).
-        wrong += d != std::max(rr + 16 * g(xw, y), 16 * plain_range.dmin(x));
-      }
-    CHECK(kept > long(W) * H / 2);
-    CHECK(wrong == 0);
+    checkGroundWarp<SgmConfig>(f, p, r[t - 1], true);  // census: descriptors shifted
+  }
+  {
+    // A cost without the shift (mutual information): the right image is warped.
+    auto pm = smallParams<MiConfig>();
+    pm.ground_warp = true;
+    f6d::StereoFrameResult rm;
+    checkGroundWarp<MiConfig>(f, pm, rm, false);
   }
   f6d::setNumThreads(saved);
   long differ = 0;

@@ -319,6 +319,100 @@ TEST_CASE("Sheared census: integer shears against brute force; a slanted plane m
   CHECK(bad_sheared < bad_plain);
 }
 
+namespace {
+/// Costs of every (x, y, d) for d in [0, D) whose right pixel x - d is in the image.
+template <class Cost>
+std::vector<int> fullCosts(const Cost& cost, int w, int h, int D) {
+  const auto n = static_cast<std::size_t>(w);
+  std::vector<std::int32_t> sb(n), se(n), vb(n), ve(n);
+  std::vector<std::int64_t> off(n);
+  std::int64_t o = 0;
+  for (int x = 0; x < w; ++x) {
+    const auto i = std::size_t(x);
+    vb[i] = 0;
+    ve[i] = std::min(D, x + 1);
+    sb[i] = 0;
+    se[i] = (ve[i] + kCostChunk - 1) / kCostChunk * kCostChunk;
+    off[i] = o;
+    o += se[i] - sb[i];
+  }
+  CostRowLayout L;
+  L.width = w;
+  L.d_base = 0;
+  L.span_begin = sb.data();
+  L.span_end = se.data();
+  L.valid_begin = vb.data();
+  L.valid_end = ve.data();
+  L.offset = off.data();
+  L.row_size = o;
+  AlignedBuffer<typename Cost::cost_type> row{std::size_t(o)};
+  std::vector<int> all(std::size_t(w) * std::size_t(h) * std::size_t(D), -1);
+  for (int y = 0; y < h; ++y) {
+    cost.costRow(y, L, row.data());
+    for (int x = 0; x < w; ++x)
+      for (int d = 0; d < ve[std::size_t(x)]; ++d)
+        all[(std::size_t(y) * std::size_t(w) + std::size_t(x)) * std::size_t(D) + std::size_t(d)] =
+            int(row[std::size_t(off[std::size_t(x)] + d)]);
+  }
+  return all;
+}
+
+/// With the right column shift g, the cost at r equals the plain cost at d = r + g(x - r)
+/// (the same right pixel x - r - g(x - r), the same unwarped windows).
+template <class Cost>
+void checkColumnShift(Cost shifted, Cost plain, unsigned seed) {
+  std::mt19937 rng(seed);
+  const int w = 97, h = 7, D = 64;
+  const auto l = randomImage(w, h, rng), r = randomImage(w, h, rng);
+  Image<std::int16_t> g(w, h);
+  std::uniform_int_distribution<int> u(0, 20);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) g(x, y) = std::int16_t(u(rng));
+  shifted.setRightColumnShift(g.view());
+  shifted.prepare(l, r);
+  plain.prepare(l, r);
+  const auto cs = fullCosts(shifted, w, h, D), cp = fullCosts(plain, w, h, D);
+  long compared = 0, differ = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int rr = 0; rr < std::min(D, x + 1); ++rr) {
+        const int c = x - rr;
+        const int d = rr + g(c, y);
+        if (c - g(c, y) < 0 || d >= D) continue;
+        const auto at = [&](int dd) {
+          return (std::size_t(y) * std::size_t(w) + std::size_t(x)) * std::size_t(D) +
+                 std::size_t(dd);
+        };
+        ++compared;
+        differ += cs[at(rr)] != cp[at(d)];
+      }
+  CHECK(compared > 20000);
+  CHECK(differ == 0);
+}
+}  // namespace
+
+TEST_CASE("Right column shift: the cost at r is the plain cost at r + g(x - r)",
+          "[stereo][cost]") {
+  checkColumnShift(CensusCost(), CensusCost(), 3);  // 64-bit descriptors
+  CensusParams cs;
+  cs.mode = CensusMode::CenterSymmetric;
+  checkColumnShift(CensusCost(cs), CensusCost(cs), 4);  // 32-bit descriptors
+  checkColumnShift(CensusGradientCost(), CensusGradientCost(), 5);
+  // A wrong size and a shift together with a shear are refused.
+  std::mt19937 rng(6);
+  const auto l = randomImage(40, 8, rng), r = randomImage(40, 8, rng);
+  Image<std::int16_t> small(39, 8, std::int16_t(0));
+  CensusCost c;
+  c.setRightColumnShift(small.view());
+  CHECK_THROWS_AS(c.prepare(l, r), InvalidArgument);
+  Image<std::int16_t> g(40, 8, std::int16_t(1));
+  Image<float> gx(40, 8, 0.f), gy(40, 8, 0.1f);
+  CensusCost both;
+  both.setRightColumnShift(g.view());
+  both.setRightShear(gx.view(), gy.view());
+  CHECK_THROWS_AS(both.prepare(l, r), InvalidArgument);
+}
+
 TEST_CASE("Census cost rows: values and every ISA against the scalar reference",
           "[stereo][cost][simd]") {
   std::mt19937 rng(5);

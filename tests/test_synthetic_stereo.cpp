@@ -129,8 +129,8 @@ TEST_CASE("synthetic fisheye intersection: hierarchical ZSSD accuracy (half reso
 }
 
 TEST_CASE("synthetic fisheye intersection: SGM relative to the road (ground_warp, half resolution)") {
-  // Measured: bad-1 12.6 % (density 94.8 %; without the warp 19.7 %), 0-30 degrees 6.5 %
-  // (19.7 %); depth at 25-35 m in the central 60 degrees mean 5.5 % / median 3.7 %.
+  // Measured: bad-1 12.4 % (density 94.9 %; without the warp 19.7 %), 0-30 degrees 6.4 %
+  // (19.7 %); depth at 25-35 m in the central 60 degrees mean 5.1 % / median 3.5 %.
   const Scores& s = scores();
   print("warp", s.warp);
   REQUIRE(s.warp.size() == 4);

@@ -41,7 +41,11 @@
 ///                 warped by the road, right_w(x, y) = right(x - g(x, y), y), the matcher
 ///                 finds the residual r (0 on the road: its smoothness term, checks and hole
 ///                 filling then work relative to the road), and d = r + g(x - round(r), y),
-///                 at least the plain range's dmin(x) (nothing lies beyond infinity);
+///                 at least the plain range's dmin(x) (nothing lies beyond infinity). Costs
+///                 with setRightColumnShift (census, census+gradient and their cross
+///                 aggregation) shift their right descriptors instead of matching a warped
+///                 image, so that windows stay those of the unwarped image (fronto-parallel
+///                 objects keep square windows); the result is the same relation;
 /// 3. mask:        disparities of pixels outside the left valid mask, or whose right bilinear
 ///                 footprint (columns floor(x - d) and floor(x - d) + 1) leaves the right valid
 ///                 mask, become invalid: invalid lens regions stay invalid through stereo;
@@ -96,6 +100,13 @@ struct HasRightShear<
     M, std::void_t<decltype(std::declval<M&>().cost().setRightShear(
            std::declval<ImageView<const float>>(), std::declval<ImageView<const float>>()))>>
     : std::true_type {};
+
+template <class M, class = void>
+struct HasRightColumnShift : std::false_type {};
+template <class M>
+struct HasRightColumnShift<
+    M, std::void_t<decltype(std::declval<M&>().cost().setRightColumnShift(
+           std::declval<ImageView<const std::int16_t>>()))>> : std::true_type {};
 
 template <class C, class = void>
 struct ConfigHasCamera : std::false_type {};
@@ -281,8 +292,13 @@ class StereoPipeline {
         hi[std::size_t(x)] = range_.dmax(x);
       }
       range_ = stereo::DisparityRange::perColumn(std::move(lo), std::move(hi));
-      warped_right_.resize(W, H);
-      warped_right_.fill(0);
+      if constexpr (detail::HasRightColumnShift<DenseStereo>::value) {
+        matcher_.cost().setRightColumnShift(warp_.view());  // shifts its right descriptors
+        shift_in_cost_ = true;
+      } else {
+        warped_right_.resize(W, H);  // warps the right image per frame
+        warped_right_.fill(0);
+      }
     }
     if (params_.ground_shear) {
       if constexpr (detail::HasRightShear<DenseStereo>::value) {
@@ -319,8 +335,12 @@ class StereoPipeline {
     rect_.remap(left, right, out.left.view(), out.right.view(), params_.fill);
     const auto t1 = Clock::now();
     if (params_.ground_warp) {
-      warpRight(out.right);
-      MatcherTraits::compute(matcher_, out.left, warped_right_, range_, out.disparity);
+      if (shift_in_cost_) {
+        MatcherTraits::compute(matcher_, out.left, out.right, range_, out.disparity);
+      } else {
+        warpRight(out.right);
+        MatcherTraits::compute(matcher_, out.left, warped_right_, range_, out.disparity);
+      }
       unwarpDisparity(out.disparity);
     } else {
       MatcherTraits::compute(matcher_, out.left, out.right, range_, out.disparity);
@@ -394,8 +414,11 @@ class StereoPipeline {
   /// The road's integer disparity g(x, y) of Params::ground_warp (0 where there is no road
   /// within ground_max_range; empty without ground_warp).
   ImageView<const std::int16_t> groundWarp() const noexcept { return warp_.view(); }
-  /// The right rectified image warped by groundWarp() of the last frame (ground_warp only).
+  /// The right rectified image warped by groundWarp() of the last frame (ground_warp with a
+  /// cost that cannot shift its descriptors; empty otherwise).
   ImageView<const std::uint8_t> warpedRight() const noexcept { return warped_right_.view(); }
+  /// Whether ground_warp shifts the cost's right descriptors (true) or warps the image.
+  bool groundWarpInCost() const noexcept { return shift_in_cost_; }
   /// Frames processed so far.
   std::uint64_t frames() const noexcept { return frames_; }
   /// Wall time of the construction (rectification tables, ranges, matcher set-up), ms.
@@ -498,6 +521,7 @@ class StereoPipeline {
   GroundDisparity ground_;  // the shear field the matcher's cost refers to (not moved)
   Image<std::int16_t> warp_;          // ground_warp: g(x, y)
   std::vector<int> warp_dmin_;        // ground_warp: the plain range's dmin(x) (1/16 px)
+  bool shift_in_cost_ = false;
   Image<std::uint8_t> warped_right_;  // ground_warp: the warped right image (reused)
   DisparityTriangulator<Geometry> triangulator_;
   Result result_;

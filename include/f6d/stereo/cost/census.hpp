@@ -27,6 +27,7 @@
 #include <cstdint>
 #include <cstring>
 #include <type_traits>
+#include <vector>
 
 #include "f6d/core/error.hpp"
 #include "f6d/image/image.hpp"
@@ -135,6 +136,31 @@ void shearedCensusSetup(ImageView<const std::uint8_t> img, const CensusParams& p
 }  // namespace detail
 
 /// @brief The census matching cost (see the file comment).
+namespace detail {
+/// Rows of an image stored reversed and padded (column j + pad = image column w - 1 - j) are
+/// shifted per pixel: new(c) = old(clamp(c - g(c, y))), for the image rows y0..y1 of g, each
+/// stored as `planes` consecutive rows of img. `tmp` is a reusable row buffer.
+template <class T>
+void shiftReversedRows(Image<T>& img, ImageView<const std::int16_t> g, int pad, int y0, int y1,
+                       int planes, std::vector<std::uint64_t>& tmp) {
+  static_assert(sizeof(T) <= sizeof(std::uint64_t), "shiftReversedRows: element too large");
+  const int w = g.width();
+  if (tmp.size() < std::size_t(w)) tmp.resize(std::size_t(w));
+  std::uint64_t* row_copy = tmp.data();
+  for (int y = y0; y < y1; ++y) {
+    const std::int16_t* gy = g.row(y);
+    for (int p = 0; p < planes; ++p) {
+      T* row = img.row(planes * y + p) + pad;
+      std::copy(row, row + w, row_copy);
+      for (int c = 0; c < w; ++c) {
+        const int src = std::clamp(c - int(gy[c]), 0, w - 1);
+        row[w - 1 - c] = T(row_copy[w - 1 - src]);
+      }
+    }
+  }
+}
+}  // namespace detail
+
 class CensusCost {
  public:
   using cost_type = std::uint8_t;
@@ -163,6 +189,13 @@ class CensusCost {
     shear_gy_ = gy;
   }
   bool sheared() const noexcept { return !shear_gx_.empty(); }
+
+  /// @brief Right descriptors shifted per pixel after the transform: R'(x, y) = R(x - g(x, y), y)
+  /// (clamped to the image), so that the cost at disparity r compares the left window with
+  /// the right window at x - r - g(x - r, y) -- windows of the unwarped image, unlike matching
+  /// a warped image (StereoPipeline::Params::ground_warp). Empty switches it off. The view
+  /// must outlive the next prepare(), whose images must have its size. Not with a shear.
+  void setRightColumnShift(ImageView<const std::int16_t> g) { shift_ = g; }
 
   /// Census descriptors of both images (the right ones stored reversed and padded so that the
   /// cost row is a contiguous scan). Throws InvalidArgument for empty or mismatched images.
@@ -249,6 +282,14 @@ class CensusCost {
       work(0);
       work(1);
     }
+    if (!shift_.empty()) {
+      requireSameSize(right, shift_, "CensusCost::prepare (right image and column shift)");
+      require(!sheared(), "CensusCost: a column shift and a shear cannot be combined");
+      if (narrow_)
+        detail::shiftReversedRows(right32_, shift_, kPad, 0, height_, 1, shift_row_);
+      else
+        detail::shiftReversedRows(right_rev_, shift_, kPad, 0, height_, 1, shift_row_);
+    }
   }
 
   CensusParams params_;
@@ -258,6 +299,8 @@ class CensusCost {
   bool narrow_ = false;
   Image<std::uint8_t> padded_[2];
   ImageView<const float> shear_gx_, shear_gy_;
+  ImageView<const std::int16_t> shift_;
+  std::vector<std::uint64_t> shift_row_;  // one row of descriptors (reused)
 
   template <Isa I>
   void costRow32(int y, const CostRowLayout& layout, cost_type* out) const;

@@ -23,6 +23,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 #include "f6d/core/error.hpp"
 #include "f6d/image/image.hpp"
@@ -77,6 +78,12 @@ class CensusGradientCost {
 
   void costRow(int y, const CostRowLayout& layout, cost_type* out) const {
     costRowIsa<kBestIsa>(y, layout, out);
+  }
+
+  /// Right descriptors and gradient planes shifted per pixel (CensusCost::setRightColumnShift).
+  void setRightColumnShift(ImageView<const std::int16_t> g) {
+    census_.setRightColumnShift(g);
+    shift_ = g;
   }
 
   template <Isa I>
@@ -158,12 +165,18 @@ class CensusGradientCost {
       work(0);
       work(1);
     }
+    if (!shift_.empty()) {
+      requireSameSize(right, shift_, "CensusGradientCost::prepare (right image and column shift)");
+      detail::shiftReversedRows(planes_[1], shift_, kPad, 0, right.height(), 6, shift_row_);
+    }
   }
 
   CensusGradientParams params_;
   CensusCost census_;
   Image<std::uint8_t> planes_[2];
   int width_ = 0;
+  ImageView<const std::int16_t> shift_;
+  std::vector<std::uint64_t> shift_row_;
 };
 
 namespace detail {

@@ -191,6 +191,12 @@ class CrossAggregatedCost {
   CrossAggregatedCost& operator=(CrossAggregatedCost&&) = default;
 
   const CrossAggregationParams& params() const noexcept { return params_; }
+  /// Forwarded to the base cost where it has it (CensusCost::setRightColumnShift).
+  template <class B = Base, class = decltype(std::declval<B&>().setRightColumnShift(
+                                std::declval<ImageView<const std::int16_t>>()))>
+  void setRightColumnShift(ImageView<const std::int16_t> g) {
+    base_.setRightColumnShift(g);
+  }
   Base& base() noexcept { return base_; }
   const Base& base() const noexcept { return base_; }
   int maxCost() const { return base_.maxCost(); }
