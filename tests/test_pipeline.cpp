@@ -800,6 +800,17 @@ void checkGroundWarp(const Fixture& f, const typename f6d::StereoPipeline<Config
     }
   CHECK(kept > long(W) * H / 2);
   CHECK(wrong == 0);
+  // match(): stage 2 alone on the rectified pair, the same disparities before the lens mask.
+  f6d::stereo::DisparityImage again;
+  pipe.match(out.left, out.right, again);
+  long differ = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      if (out.disparity.raw(x, y) != f6d::stereo::kInvalidDisparity)
+        differ += again.raw(x, y) != out.disparity.raw(x, y);
+  CHECK(differ == 0);
+  f6d::Image<std::uint8_t> small(W - 1, H);
+  CHECK_THROWS_WITH(pipe.match(small, small, again), Catch::Contains("StereoPipeline::match"));
 }
 
 struct MiConfig {

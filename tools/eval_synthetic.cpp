@@ -470,8 +470,7 @@ int main(int argc, char** argv) {
             f6d::DisparityTriangulator<typename P::Geometry> tri(
                 pipeline.geometry(), pipeline.T_vehicle_rect(), pipeline.params().triangulation,
                 pipeline.size());
-            P::MatcherTraits::compute(pipeline.matcher(), dframe.left, dframe.right,
-                                      pipeline.disparityRange(), res.disparity);
+            pipeline.match(dframe.left, dframe.right, res.disparity);
             tri.run(res.disparity, dframe.left, res.cloud, res.depth, res.range);
             res.timings = f6d::StereoTimings();
           } else {

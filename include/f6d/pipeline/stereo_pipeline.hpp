@@ -334,17 +334,7 @@ class StereoPipeline {
     prepareResult(out);
     rect_.remap(left, right, out.left.view(), out.right.view(), params_.fill);
     const auto t1 = Clock::now();
-    if (params_.ground_warp) {
-      if (shift_in_cost_) {
-        MatcherTraits::compute(matcher_, out.left, out.right, range_, out.disparity);
-      } else {
-        warpRight(out.right);
-        MatcherTraits::compute(matcher_, out.left, warped_right_, range_, out.disparity);
-      }
-      unwarpDisparity(out.disparity);
-    } else {
-      MatcherTraits::compute(matcher_, out.left, out.right, range_, out.disparity);
-    }
+    match(out.left, out.right, out.disparity);
     const auto t2 = Clock::now();
     maskDisparity(out.disparity);
     const auto t3 = Clock::now();
@@ -356,6 +346,30 @@ class StereoPipeline {
     out.timings.mask_ms = ms(t2, t3);
     out.timings.triangulate_ms = ms(t3, t4);
     out.timings.total_ms = ms(t0, t4);
+  }
+
+  /// @brief Stage 2 alone on an already rectified pair of size(): the dense left disparity,
+  /// relative to the road and converted back with Params::ground_warp (before the lens mask
+  /// of stage 3). Use this rather than matcher() directly, whose search range and cost are
+  /// those of the residual with ground_warp.
+  void match(ImageView<const std::uint8_t> left_rect, ImageView<const std::uint8_t> right_rect,
+             stereo::DisparityImage& out) {
+    require(left_rect.width() == size().width && left_rect.height() == size().height &&
+                right_rect.width() == size().width && right_rect.height() == size().height,
+            "StereoPipeline::match: the rectified images are ", left_rect.width(), "x",
+            left_rect.height(), " and ", right_rect.width(), "x", right_rect.height(),
+            ", the pipeline's size ", size().width, "x", size().height);
+    if (params_.ground_warp) {
+      if (shift_in_cost_) {
+        MatcherTraits::compute(matcher_, left_rect, right_rect, range_, out);
+      } else {
+        warpRight(right_rect);
+        MatcherTraits::compute(matcher_, left_rect, warped_right_, range_, out);
+      }
+      unwarpDisparity(out);
+    } else {
+      MatcherTraits::compute(matcher_, left_rect, right_rect, range_, out);
+    }
   }
 
   /// processes into the pipeline's own result object and returns it (valid until the next
@@ -402,7 +416,8 @@ class StereoPipeline {
   ImageView<const std::uint8_t> validMask(StereoSide s) const noexcept {
     return rect_.validMask(s);
   }
-  /// The per-column search range (Section 5.1).
+  /// The per-column search range (Section 5.1); with Params::ground_warp that of the residual
+  /// (margin disparities lower).
   const stereo::DisparityRange& disparityRange() const noexcept { return range_; }
   DenseStereo& matcher() noexcept { return matcher_; }
   const DenseStereo& matcher() const noexcept { return matcher_; }
