@@ -399,9 +399,8 @@ int main(int argc, char** argv) {
       // MODE_HH4 filled by Hirschmueller's plain median fill, as issue 3 quotes it.
       Row hh4_median{"OpenCV HH4 bs1, median fill (issue 3's reference)", {}, {}};
       for (const auto& s : scenes) {
-        const DisparityImage d =
-            opencvFilled(toMat(s.left), toMat(s.right), cv::StereoSGBM::MODE_HH4, true, ws,
-                         HoleFillParams());
+        const DisparityImage d = opencvFilled(toMat(s.left), toMat(s.right),
+                                              cv::StereoSGBM::MODE_HH4, true, ws, HoleFillParams());
         const StereoScores sc = evaluateDisparity(d, s.gt_left.view(), s.gt_right.view());
         hh4_median.nonocc.push_back(sc.nonocc.bad1);
         hh4_median.all.push_back(sc.all.bad1);

@@ -20,10 +20,10 @@
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
 #include "f6d/pipeline/synthetic_eval.hpp"
-#include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/sim/renderer.hpp"
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scenes.hpp"
+#include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/viz/draw.hpp"
 #include "test_support.hpp"
 

@@ -391,8 +391,7 @@ void checkColumnShift(Cost shifted, Cost plain, unsigned seed) {
 }
 }  // namespace
 
-TEST_CASE("Right column shift: the cost at r is the plain cost at r + g(x - r)",
-          "[stereo][cost]") {
+TEST_CASE("Right column shift: the cost at r is the plain cost at r + g(x - r)", "[stereo][cost]") {
   checkColumnShift(CensusCost(), CensusCost(), 3);  // 64-bit descriptors
   CensusParams cs;
   cs.mode = CensusMode::CenterSymmetric;

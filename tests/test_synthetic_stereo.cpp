@@ -128,7 +128,8 @@ TEST_CASE("synthetic fisheye intersection: hierarchical ZSSD accuracy (half reso
   CHECK(s.sgm[0].disparity.density() > all.disparity.density());
 }
 
-TEST_CASE("synthetic fisheye intersection: SGM relative to the road (ground_warp, half resolution)") {
+TEST_CASE(
+    "synthetic fisheye intersection: SGM relative to the road (ground_warp, half resolution)") {
   // Measured: bad-1 12.4 % (density 94.9 %; without the warp 19.7 %), 0-30 degrees 6.4 %
   // (19.7 %); depth at 25-35 m in the central 60 degrees mean 5.1 % / median 3.5 %.
   const Scores& s = scores();

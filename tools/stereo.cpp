@@ -299,7 +299,8 @@ Options parse(int argc, char** argv) {
         usageError("--fill-mismatch: median or similar[,T], got '" + v + "'");
       }
       if (v.find(',') != std::string::npos)
-        o.sgm.fill.intensity_tolerance = toInt("--fill-mismatch", v.substr(v.find(',') + 1).c_str());
+        o.sgm.fill.intensity_tolerance =
+            toInt("--fill-mismatch", v.substr(v.find(',') + 1).c_str());
     } else if (a == "--voting") {
       o.sgm.region_voting = true;
     } else if (a == "--no-voting") {
@@ -393,8 +394,7 @@ Options parse(int argc, char** argv) {
                  ": with a rig use census, census-cs, census-mean or "
                  "census+gradient");
     if (o.paths == 4) usageError("--paths 4: with a rig use 8 or 16");
-    if (o.ground_warp && o.matcher == "zssd")
-      usageError("--ground-warp: needs --matcher sgm");
+    if (o.ground_warp && o.matcher == "zssd") usageError("--ground-warp: needs --matcher sgm");
   } else {
     if (o.ground_warp)
       usageError("--ground-warp needs a rig (the road plane is the rig's vehicle frame y = 0)");

@@ -104,9 +104,9 @@ struct HasRightShear<
 template <class M, class = void>
 struct HasRightColumnShift : std::false_type {};
 template <class M>
-struct HasRightColumnShift<
-    M, std::void_t<decltype(std::declval<M&>().cost().setRightColumnShift(
-           std::declval<ImageView<const std::int16_t>>()))>> : std::true_type {};
+struct HasRightColumnShift<M, std::void_t<decltype(std::declval<M&>().cost().setRightColumnShift(
+                                  std::declval<ImageView<const std::int16_t>>()))>>
+    : std::true_type {};
 
 template <class C, class = void>
 struct ConfigHasCamera : std::false_type {};
@@ -270,8 +270,9 @@ class StereoPipeline {
       require(!params_.ground_shear,
               "StereoPipeline: ground_warp and ground_shear cannot be combined (the warp already "
               "aligns the road)");
-      require(MatcherTraits::kSearchesRange, "StereoPipeline: ground_warp needs SGM (the matcher is '",
-              MatcherTraits::kName, "')");
+      require(MatcherTraits::kSearchesRange,
+              "StereoPipeline: ground_warp needs SGM (the matcher is '", MatcherTraits::kName,
+              "')");
       require(params_.ground_warp_margin >= 0 && params_.ground_warp_margin <= 64,
               "StereoPipeline: ground_warp_margin must be in [0, 64], got ",
               params_.ground_warp_margin);
@@ -486,9 +487,9 @@ class StereoPipeline {
             for (int x = 0; x < W; ++x) {
               if (d[x] == stereo::kInvalidDisparity) continue;
               const int r = int(d[x]);
-              const int ri = r >= 0 ? (r + stereo::kDisparityScale / 2) >> stereo::kDisparityFracBits
-                                    : -((-r + stereo::kDisparityScale / 2 - 1) >>
-                                        stereo::kDisparityFracBits);
+              const int ri =
+                  r >= 0 ? (r + stereo::kDisparityScale / 2) >> stereo::kDisparityFracBits
+                         : -((-r + stereo::kDisparityScale / 2 - 1) >> stereo::kDisparityFracBits);
               const int xw = std::clamp(x - ri, 0, W - 1);
               // Below the plain range (beyond infinity where there is no road): its bound.
               d[x] = std::int16_t(
@@ -533,9 +534,9 @@ class StereoPipeline {
   Rectification rect_;
   stereo::DisparityRange range_;
   DenseStereo matcher_;
-  GroundDisparity ground_;  // the shear field the matcher's cost refers to (not moved)
-  Image<std::int16_t> warp_;          // ground_warp: g(x, y)
-  std::vector<int> warp_dmin_;        // ground_warp: the plain range's dmin(x) (1/16 px)
+  GroundDisparity ground_;      // the shear field the matcher's cost refers to (not moved)
+  Image<std::int16_t> warp_;    // ground_warp: g(x, y)
+  std::vector<int> warp_dmin_;  // ground_warp: the plain range's dmin(x) (1/16 px)
   bool shift_in_cost_ = false;
   Image<std::uint8_t> warped_right_;  // ground_warp: the warped right image (reused)
   DisparityTriangulator<Geometry> triangulator_;

@@ -90,7 +90,7 @@ struct SgmParams {
   /// one, tolerance lr_max_diff), again after speckle removal, and after hole filling.
   bool median = false;
   bool fill_holes = false;  ///< Hirschmueller's hole filling (every pixel gets a disparity)
-  HoleFillParams fill;       ///< how fill_holes fills (the left image is the guide)
+  HoleFillParams fill;      ///< how fill_holes fills (the left image is the guide)
   /// Mei et al. 2011's iterative region voting (postprocess.hpp: regionVoting over the cross
   /// supports `voting_support` of the left image) for the pixels left without disparity,
   /// after the median and before hole filling.
