@@ -7,7 +7,8 @@
 //                 rectified ground truth (the scene rendered through the virtual cylindrical rig)
 //   3. rectify  - cylindrical (paper Eq. 3, Fig. 8) and, for comparison, planar (Fig. 6)
 //                 rectification tables, 1628 x 400 over 150 x 25 degrees
-//   4. stereo   - StereoPipeline<Config> twice: SGM (global, Section 5.2) and hierarchical ZSSD
+//   4. stereo   - StereoPipeline<Config> three times: SGM (global, Section 5.2), the same SGM
+//                 matching relative to the road (Params::ground_warp) and hierarchical ZSSD
 //                 (local, Section 5.1), each remap -> disparity -> lens mask -> 3D points with
 //                 covariances; the time of every stage
 //   5. accuracy - against the ground truth: bad-1 (unmatched pixels count as errors), density,
@@ -16,7 +17,8 @@
 //   6. write    - left.png, right.png, depth_gt.png (coloured ground-truth range of the left
 //                 fisheye camera; red near, blue far, grey sky), depth_gt.pfm (range in metres,
 //                 +inf sky); rectified_cylindrical.png and rectified_planar.png (left over right
-//                 with epipolar lines), disparity_sgm.png and disparity_zssd.png (paper Figs. 9
+//                 with epipolar lines), disparity_sgm.png, disparity_road.png (SGM relative to
+//                 the road) and disparity_zssd.png (paper Figs. 9
 //                 and 10: unmatched dark green, nearer brighter), disparity_sgm.pfm (pixels,
 //                 +inf unmatched), depth_sgm.png (coloured range of the SGM points) and
 //                 cloud_sgm.ply (the SGM points in the vehicle frame with grey values and their
@@ -213,9 +215,9 @@ Rectified stageRectify(const World& w, const Rendered& r, const Options& o) {
 
 // ---- Stage 4: stereo pipelines ----------------------------------------------------------------
 struct Stereo {
-  std::unique_ptr<SgmPipeline> sgm;
+  std::unique_ptr<SgmPipeline> sgm, road;  // road: the same SGM relative to the road
   std::unique_ptr<ZssdPipeline> zssd;
-  f6d::StereoFrameResult sgm_result, zssd_result;
+  f6d::StereoFrameResult sgm_result, road_result, zssd_result;
 };
 
 void printTimings(const char* name, const f6d::StereoFrameResult& r, double build_ms,
@@ -236,6 +238,9 @@ Stereo stageStereo(const Rectified& rect, const Rendered& r) {
   ZssdPipeline::Params pz;
   pz.matcher = f6d::presets::rectifiedFisheyeZssd();
   s.sgm = std::make_unique<SgmPipeline>(rect.cylinder, ps);
+  SgmPipeline::Params pr = ps;
+  pr.ground_warp = true;
+  s.road = std::make_unique<SgmPipeline>(rect.cylinder, pr);
   s.zssd = std::make_unique<ZssdPipeline>(rect.cylinder, pz);
   const auto& range = s.sgm->disparityRange();
   std::printf(
@@ -245,9 +250,12 @@ Stereo stageStereo(const Rectified& rect, const Rendered& r) {
   // Result buffers sized (and touched) up front: the stage times below are those of a first
   // frame without the result's page faults (the matchers' own workspaces still grow here).
   s.sgm->prepareResult(s.sgm_result);
+  s.road->prepareResult(s.road_result);
   s.zssd->prepareResult(s.zssd_result);
   s.sgm->process(r.frame.left, r.frame.right, s.sgm_result);
   printTimings("sgm", s.sgm_result, s.sgm->buildMilliseconds(), s.sgm->matcherWorkspaceBytes());
+  s.road->process(r.frame.left, r.frame.right, s.road_result);
+  printTimings("road", s.road_result, s.road->buildMilliseconds(), s.road->matcherWorkspaceBytes());
   s.zssd->process(r.frame.left, r.frame.right, s.zssd_result);
   printTimings("zssd", s.zssd_result, s.zssd->buildMilliseconds(), s.zssd->matcherWorkspaceBytes());
   return s;
@@ -263,15 +271,18 @@ void stageAccuracy(const World& w, const Rendered& r, const Rectified& rect, con
   using Eval = f6d::SyntheticStereoEvaluator<f6d::CylindricalStereo<double>>;
   Eval eval(rect.cylinder.geometry(), rect.cylinder.validMask(f6d::StereoSide::kLeft),
             rect.cylinder.validMask(f6d::StereoSide::kRight), true);
-  for (int k = 0; k < 2; ++k) {
-    const f6d::StereoFrameResult& res = k == 0 ? s.sgm_result : s.zssd_result;
+  const char* names[3] = {"sgm", "road", "zssd"};
+  for (int k = 0; k < 3; ++k) {
+    const f6d::StereoFrameResult& res = k == 0   ? s.sgm_result
+                                        : k == 1 ? s.road_result
+                                                 : s.zssd_result;
     Eval e = eval;
     const auto b = e.add(res.disparity, res.range, gt);
     std::printf(
         "[5 accuracy] %-4s: bad-1 %.1f %% of %ld pixels with ground truth (unmatched count as "
         "errors; density %.1f %%, wrong among matched %.1f %%), mean |d error| %.2f px; depth "
         "at 25-35 m, |azimuth| < 30 deg: mean %.1f %%, median %.1f %% (0.5 px model: %.1f %%)\n",
-        k == 0 ? "sgm" : "zssd", 100 * b[0].disparity.bad1Rate(), b[0].disparity.scored,
+        names[k], 100 * b[0].disparity.bad1Rate(), b[0].disparity.scored,
         100 * b[0].disparity.density(), 100 * b[0].disparity.bad1RateMatched(),
         b[0].disparity.meanAbs(), 100 * b[1].depth.mean(), 100 * b[1].depth.median(),
         100 * b[1].depth.predicted());
@@ -334,10 +345,12 @@ void stageWrite(const Rendered& r, const Rectified& rect, const Stereo& s, const
   // Disparities as in the paper's Figs. 9 and 10: black at 0, white at 40 % of the largest
   // searched disparity (nearer is brighter), unmatched dark green.
   const float dmax = 0.4f * float(s.sgm->disparityRange().maxDisparity());
-  f6d::Image<f6d::Rgb8> dsgm, dzssd;
+  f6d::Image<f6d::Rgb8> dsgm, droad, dzssd;
   f6d::stereo::colorizeDisparity(sg.disparity, 0.f, dmax, dsgm);
+  f6d::stereo::colorizeDisparity(s.road_result.disparity, 0.f, dmax, droad);
   f6d::stereo::colorizeDisparity(s.zssd_result.disparity, 0.f, dmax, dzssd);
   write("disparity_sgm.png", dsgm.view());
+  write("disparity_road.png", droad.view());
   write("disparity_zssd.png", dzssd.view());
   writeDoc("pipeline_disparity_sgm.jpg", dsgm);
   writeDoc("pipeline_disparity_zssd.jpg", dzssd);
