@@ -239,10 +239,11 @@ class StereoPipeline {
     /// about 75 ms more per 1628 x 400 frame). SGM with a census cost only (InvalidArgument
     /// otherwise).
     bool ground_shear = false;
-    /// Match relative to the road (see the file comment, per frame 2): the right image is
-    /// warped by the road's integer disparity so that the road has disparity 0 and the matcher's
-    /// penalties, consistency checks and hole filling favour the road plane instead of
-    /// fronto-parallel surfaces (docs/pipeline.md). `ground_warp_margin` disparities below the
+    /// Match relative to the road (see the file comment, per frame 2): the road's integer
+    /// disparity is taken out of the right image (its descriptors shifted by the cost, or the
+    /// image warped) so that the road has disparity 0 and the matcher's penalties, consistency
+    /// checks and hole filling favour the road plane instead of fronto-parallel surfaces
+    /// (docs/pipeline.md). `ground_warp_margin` disparities below the
     /// road are searched as well (a road lower than `ground`). SGM only, not together with
     /// ground_shear (InvalidArgument otherwise).
     bool ground_warp = false;
