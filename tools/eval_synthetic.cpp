@@ -72,6 +72,8 @@ Stereo pipeline on the rendered fisheye intersection, scored against exact groun
                       (same sensor model) instead of the rectified fisheye pair: what the
                       matchers do with the full detail of the virtual camera
   --sgm-fill          SGM hole filling on (default off: unmatched pixels count as errors)
+  --fill-mismatch M[,T]  how --sgm-fill fills mismatches: median or similar (intensity within
+                      T of the closest candidate, default 8); default: the parameter set's own
   --ground-warp       SGM relative to the road: the right image warped by the flat road's
                       disparity, matched, and the road's disparity added back
                       (StereoPipeline::Params::ground_warp; any SGM parameters)
@@ -138,6 +140,8 @@ struct Options {
   bool ground_shear = false;
   bool ground_warp = false;
   int ground_warp_margin = 8;
+  int fill_mismatch = -1;  // -1: the parameter set's own, 0 median, 1 similar intensity
+  int fill_tolerance = 8;
   double ground_pitch_deg = 0, ground_height = 0;  // error of the assumed road plane
 };
 
@@ -210,6 +214,17 @@ Options parse(int argc, char** argv) {
       if (c == std::string::npos) usageError("--ground-error: PITCH_DEG,HEIGHT_M");
       o.ground_pitch_deg = toDouble(a, v.substr(0, c).c_str());
       o.ground_height = toDouble(a, v.substr(c + 1).c_str());
+    } else if (a == "--fill-mismatch") {
+      const std::string v = value();
+      const std::string kind = v.substr(0, v.find(','));
+      if (kind == "median")
+        o.fill_mismatch = 0;
+      else if (kind == "similar")
+        o.fill_mismatch = 1;
+      else
+        usageError("--fill-mismatch: median or similar[,T]");
+      if (v.find(',') != std::string::npos)
+        o.fill_tolerance = int(toDouble(a, v.substr(v.find(',') + 1).c_str()));
     } else if (a == "--ground-warp-margin") {
       o.ground_warp_margin = int(toDouble(a, value()));
     } else if (a == "--dump") {
@@ -387,6 +402,11 @@ int main(int argc, char** argv) {
     acc_params.matcher.sgm.fill_holes = o.sgm_fill;
     acc_params.ground_warp = o.ground_warp;
     acc_params.ground_warp_margin = o.ground_warp_margin;
+    for (f6d::stereo::SgmParams* sp : {&sgm_params.matcher.sgm, &acc_params.matcher.sgm}) {
+      if (o.fill_mismatch == 0) sp->fill.mismatch = f6d::stereo::MismatchFill::kMedian;
+      if (o.fill_mismatch == 1) sp->fill.mismatch = f6d::stereo::MismatchFill::kSimilarIntensity;
+      sp->fill.intensity_tolerance = o.fill_tolerance;
+    }
     acc_params.ground = sgm_params.ground;
     std::unique_ptr<f6d::StereoPipeline<SgmConfig>> sgm;
     std::unique_ptr<f6d::StereoPipeline<AccurateConfig>> acc;

@@ -152,6 +152,8 @@ synthetic)
     fail "bad-1: census $own, --ground-shear $shear, accurate filled $acc"
   expect 2 "ground-shear: needs the census SGM" "$bin/f6d-eval-synthetic" --params accurate \
     --ground-shear
+  expect 2 "fill-mismatch: median or similar" "$bin/f6d-eval-synthetic" --fill-mismatch bogus
+  expect 2 "fill-mismatch: median or similar" "$S" a.png b.png --fill-mismatch bogus
   echo "ok: bad-1 census $own, road-slanted windows $shear, accurate filled $acc"
   ;;
 *)
