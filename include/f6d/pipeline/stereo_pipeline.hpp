@@ -287,9 +287,7 @@ class StereoPipeline {
           warp_(x, y) = std::isfinite(g) ? std::int16_t(std::lround(g)) : std::int16_t(0);
         }
       std::vector<int> lo(static_cast<std::size_t>(W)), hi(static_cast<std::size_t>(W));
-      warp_dmin_.assign(static_cast<std::size_t>(W), 0);
       for (int x = 0; x < W; ++x) {
-        warp_dmin_[std::size_t(x)] = range_.dmin(x) * stereo::kDisparityScale;
         lo[std::size_t(x)] = range_.dmin(x) - params_.ground_warp_margin;
         hi[std::size_t(x)] = range_.dmax(x);
       }
@@ -488,13 +486,13 @@ class StereoPipeline {
             for (int x = 0; x < W; ++x) {
               if (d[x] == stereo::kInvalidDisparity) continue;
               const int r = int(d[x]);
-              const int ri =
-                  r >= 0 ? (r + stereo::kDisparityScale / 2) >> stereo::kDisparityFracBits
-                         : -((-r + stereo::kDisparityScale / 2 - 1) >> stereo::kDisparityFracBits);
+              // round(r) half up, as the hole classification does.
+              const int ri = (r + stereo::kDisparityScale / 2) >> stereo::kDisparityFracBits;
               const int xw = std::clamp(x - ri, 0, W - 1);
               // Below the plain range (beyond infinity where there is no road): its bound.
-              d[x] = std::int16_t(
-                  std::max(r + int(g[xw]) * stereo::kDisparityScale, warp_dmin_[std::size_t(x)]));
+              const int dmin =
+                  (range_.dmin(x) + params_.ground_warp_margin) * stereo::kDisparityScale;
+              d[x] = std::int16_t(std::max(r + int(g[xw]) * stereo::kDisparityScale, dmin));
             }
           }
         },
@@ -535,9 +533,8 @@ class StereoPipeline {
   Rectification rect_;
   stereo::DisparityRange range_;
   DenseStereo matcher_;
-  GroundDisparity ground_;      // the shear field the matcher's cost refers to (not moved)
-  Image<std::int16_t> warp_;    // ground_warp: g(x, y)
-  std::vector<int> warp_dmin_;  // ground_warp: the plain range's dmin(x) (1/16 px)
+  GroundDisparity ground_;    // the shear field the matcher's cost refers to (not moved)
+  Image<std::int16_t> warp_;  // ground_warp: g(x, y)
   bool shift_in_cost_ = false;
   Image<std::uint8_t> warped_right_;  // ground_warp: the warped right image (reused)
   DisparityTriangulator<Geometry> triangulator_;
