@@ -1,7 +1,9 @@
 // The road disparity field (pipeline/ground_plane.hpp): the closed form of a level pinhole
 // pair, the renderer's exact ground truth of the road for the cylindrical rectification of the
 // paper's rig, the gradient, and the errors.
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "f6d/camera/rectified_stereo.hpp"
@@ -83,6 +85,68 @@ TEST_CASE("Road disparity of the paper's rig, cylindrical: the renderer's ground
       F6D_CHECK_NEAR(road.disparity(u + 1, v), d0 + road.gx(u, v), 0.01);
       F6D_CHECK_NEAR(road.disparity(u, v + 1), d0 + road.gy(u, v), 0.01);
     }
+}
+
+TEST_CASE("Road plane fit: the renderer's exact disparities with objects, from a wrong plane",
+          "[pipeline][ground]") {
+  sim::DefaultRigOptions ro;
+  ro.scale = 0.25;
+  const auto rig = sim::defaultRig(ro);
+  RectificationOptions o;
+  o.size = {407, 100};
+  const RectificationMap<Equidistant<double>, Cylindrical<double>> rect(rig, o);
+  const auto scene = sim::intersectionScene();
+  sim::FrameSpec spec;
+  SyntheticGroundTruth<Cylindrical<double>> gt(rig, rect.camera(), rect.size());
+  gt.render(scene.scene, spec);
+  // Every surface's exact disparity (road, kerbs, walls, cars...), as 1/16 px.
+  stereo::DisparityImage d;
+  d.resize(rect.size());
+  d.setInvalid();
+  long road = 0, other = 0;
+  for (int v = 0; v < 100; ++v)
+    for (int u = 0; u < 407; ++u) {
+      const float dg = gt.disparity()(u, v);
+      if (!std::isfinite(dg) || gt.status()(u, v) != sim::kGtVisible) continue;
+      d.raw(u, v) = std::int16_t(std::lround(dg * 16.f));
+      (gt.objectId()(u, v) == sim::kGroundId ? road : other) += 1;
+    }
+  REQUIRE(other > road / 4);
+  // Assumed: pitched by 0.7 degrees and 6 cm too high.
+  const double a = 0.7 * 3.14159265358979323846 / 180.0;
+  GroundPlane assumed;
+  assumed.normal = Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
+  assumed.offset = 0.06;
+  GroundFitWorkspace ws;
+  ws.reserve(rect.size());
+  const std::size_t cap = ws.points.capacity();
+  GroundPlane fitted;
+  REQUIRE(fitGroundPlane(rect.geometry(), rect.T_vehicle_rect(), d, assumed, 3.0, ws, fitted));
+  CHECK(ws.points.capacity() == cap);  // reserve() is enough
+  INFO("fitted normal " << fitted.normal.transpose() << ", offset " << fitted.offset);
+  F6D_CHECK_NEAR(fitted.normal.norm(), 1.0, 1e-12);
+  CHECK(std::acos(std::min(1.0, fitted.normal.y())) < 0.06 * 3.14159265358979323846 / 180.0);
+  F6D_CHECK_NEAR(fitted.offset, 0.0, 0.005);  // m (assumed: 0.7 degrees, 6 cm)
+  // Too few samples, a plane beyond the plausible 5 degrees, bad arguments.
+  stereo::DisparityImage empty;
+  empty.resize(rect.size());
+  empty.setInvalid();
+  GroundPlane untouched = assumed;
+  CHECK_FALSE(
+      fitGroundPlane(rect.geometry(), rect.T_vehicle_rect(), empty, assumed, 3.0, ws, untouched));
+  CHECK(untouched.offset == assumed.offset);
+  CHECK_THROWS_WITH(
+      fitGroundPlane(rect.geometry(), rect.T_vehicle_rect(), d, assumed, 0.0, ws, fitted),
+      Catch::Contains("tolerance must be positive"));
+  GroundPlane zero;
+  zero.normal.setZero();
+  CHECK_THROWS_WITH(
+      fitGroundPlane(rect.geometry(), rect.T_vehicle_rect(), d, zero, 3.0, ws, fitted),
+      Catch::Contains("normal must be non-zero"));
+  Image<float> small(10, 10, 0.f);
+  CHECK_THROWS_WITH(
+      fitGroundPlane(rect.geometry(), rect.T_vehicle_rect(), d, assumed, 3.0, ws, fitted, &small),
+      Catch::Contains("assumed road's field is 10x10"));
 }
 
 TEST_CASE("Road disparity: bad input is refused with a message", "[pipeline][ground]") {

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <limits>
 #include <new>
 #include <string>
 #include <type_traits>
@@ -546,6 +547,14 @@ TEST_CASE("no allocation per frame (SGM, ZSSD, planar)") {
     f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
     CHECK(run(pipe) == 0);
   }
+  {
+    auto p = smallParams<SgmConfig>();
+    p.ground_warp = true;
+    p.ground_prior = 4;
+    p.census_lens_step = 0.65;
+    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    CHECK(run(pipe) == 0);
+  }
   // The counter does count.
   CHECK(countAllocations([] {
           std::vector<int> v(100);
@@ -856,4 +865,174 @@ TEST_CASE("ground_warp: matched relative to the road, the road's disparity added
   bad.ground_warp_margin = -1;
   CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, bad),
                     Catch::Contains("ground_warp_margin must be in [0, 64]"));
+}
+
+TEST_CASE("ground_prior: the road plane fitted per frame, its disparity favoured in pass 2") {
+  const Fixture& f = fixture();
+  auto p = smallParams<SgmConfig>();
+  p.ground_warp = true;
+  p.ground_prior = 4;
+  p.ground_fit_tolerance = 3.0;  // px at this quarter resolution (8 at full size)
+  // The assumed road pitched by 1.5 degrees and 10 cm too high: the fit to the first pass comes
+  // close to the renderer's road (the vehicle frame's y = 0).
+  const double a = 1.5 * 3.14159265358979323846 / 180.0;
+  p.ground.normal = Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
+  p.ground.offset = 0.10;
+  const int saved = f6d::numThreads();
+  f6d::StereoFrameResult r[2];
+  for (int t : {1, 2}) {
+    f6d::setNumThreads(t);
+    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    pipe.process(f.frame.left, f.frame.right, r[t - 1]);
+    REQUIRE(pipe.roadPlaneFitted());
+    const f6d::GroundPlane& g = pipe.roadPlane();
+    // The road's disparity of the fitted, the assumed and the true plane, compared over the
+    // true road's pixels.
+    f6d::GroundDisparity truth, assumed, fit_field;
+    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), f6d::GroundPlane(),
+                         p.ground_max_range, truth);
+    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), p.ground,
+                         p.ground_max_range, assumed);
+    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), g, p.ground_max_range,
+                         fit_field);
+    double se_fit = 0, se_assumed = 0;
+    long n = 0;
+    for (int y = 0; y < pipe.size().height; ++y)
+      for (int x = 0; x < pipe.size().width; ++x) {
+        const float d0 = truth.disparity(x, y), d1 = assumed.disparity(x, y),
+                    d2 = fit_field.disparity(x, y);
+        if (!std::isfinite(d0) || !std::isfinite(d1) || !std::isfinite(d2)) continue;
+        se_fit += double(d2 - d0) * double(d2 - d0);
+        se_assumed += double(d1 - d0) * double(d1 - d0);
+        ++n;
+      }
+    REQUIRE(n > 5000);
+    const double rms_fit = std::sqrt(se_fit / double(n)),
+                 rms_assumed = std::sqrt(se_assumed / double(n));
+    INFO("fitted plane " << g.normal.transpose() << ", " << g.offset << "; road disparity RMS "
+                         << rms_fit << " px against " << rms_assumed << " px assumed");
+    // Measured: 0.19 against 0.68 px. The fit is exact on exact disparities
+    // (test_ground_plane.cpp); what is left is the matcher's bias at this quarter resolution.
+    CHECK(rms_assumed > 0.5);
+    CHECK(rms_fit < 0.4 * rms_assumed);
+    CHECK(g.normal.norm() == Approx(1.0));
+    // The warp is the fitted road's rounded disparity.
+    const int W = pipe.size().width, H = pipe.size().height;
+    f6d::GroundDisparity fitted;
+    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), g, p.ground_max_range,
+                         fitted);
+    long bad_g = 0;
+    f6d::Image<float> centre(W, H);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const float e = fitted.disparity(x, y);
+        const int ge = std::isfinite(e) ? int(std::lround(e)) : 0;
+        bad_g += pipe.groundWarp()(x, y) != ge;
+        centre(x, y) =
+            std::isfinite(e) && ge > 0 ? e - float(ge) : std::numeric_limits<float>::quiet_NaN();
+      }
+    CHECK(bad_g == 0);
+    // Pass 2 by hand: the same matcher with the fitted warp and the prior at the fitted road,
+    // r -> r + g(x - round r) (at least the plain range's dmin), equals match().
+    f6d::stereo::DisparityImage again;
+    pipe.match(r[t - 1].left, r[t - 1].right, again);
+    auto matcher = f6d::DenseStereoTraits<SgmConfig::DenseStereo>::make(p.matcher);
+    matcher.cost().setRightColumnShift(pipe.groundWarp());
+    matcher.cost().setDisparityPrior(centre.view(), p.ground_prior);
+    f6d::stereo::DisparityImage res;
+    matcher.compute(r[t - 1].left, r[t - 1].right, pipe.disparityRange(), res);
+    long kept = 0, wrong = 0, masked_differ = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const int rr = res.raw(x, y);
+        int expected = f6d::stereo::kInvalidDisparity;
+        if (rr != f6d::stereo::kInvalidDisparity) {
+          const int ri = int(std::floor((rr + 8) / 16.0));
+          const int xw = std::clamp(x - ri, 0, W - 1);
+          expected = std::max(rr + 16 * pipe.groundWarp()(xw, y),
+                              16 * (pipe.disparityRange().dmin(x) + p.ground_warp_margin));
+        }
+        kept += expected != f6d::stereo::kInvalidDisparity;
+        wrong += again.raw(x, y) != expected;
+        if (r[t - 1].disparity.raw(x, y) != f6d::stereo::kInvalidDisparity)
+          masked_differ += r[t - 1].disparity.raw(x, y) != again.raw(x, y);
+      }
+    CHECK(kept > long(W) * H / 2);
+    CHECK(wrong == 0);
+    CHECK(masked_differ == 0);
+  }
+  f6d::setNumThreads(saved);
+  long differ = 0;
+  for (int y = 0; y < r[0].disparity.height(); ++y)
+    for (int x = 0; x < r[0].disparity.width(); ++x)
+      differ += r[0].disparity.raw(x, y) != r[1].disparity.raw(x, y);
+  CHECK(differ == 0);
+  // Refused: without ground_warp, a negative weight, a bad tolerance, costs without a prior.
+  auto no_warp = p;
+  no_warp.ground_warp = false;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, no_warp),
+                    Catch::Contains("ground_prior needs ground_warp"));
+  auto neg = p;
+  neg.ground_prior = -2;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, neg),
+                    Catch::Contains("ground_prior must be >= 0"));
+  auto tol = p;
+  tol.ground_fit_tolerance = 0.0;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, tol),
+                    Catch::Contains("ground_fit_tolerance"));
+  auto big = p;
+  big.ground_prior = 1000;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, big), Catch::Contains("lambda"));
+  auto pm = smallParams<MiConfig>();
+  pm.ground_warp = true;
+  pm.ground_prior = 4;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<MiConfig>(f.rig, pm),
+                    Catch::Contains("ground_prior needs SGM with a census cost"));
+}
+
+TEST_CASE("census_lens_step: census rows spaced by the lens's resolution, per column") {
+  const Fixture& f = fixture();
+  auto p = smallParams<SgmConfig>();
+  p.census_lens_step = 0.65;
+  f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+  const auto& cost = pipe.matcher().cost();
+  REQUIRE(cost.columnSteps());
+  const int W = pipe.size().width;
+  const double yc = 0.5 * (pipe.size().height - 1);
+  int centre_step = 0, edge_step = 0;
+  for (StereoSide s : {StereoSide::kLeft, StereoSide::kRight}) {
+    const auto& steps = s == StereoSide::kLeft ? cost.columnStepsLeft() : cost.columnStepsRight();
+    REQUIRE(int(steps.size()) == W);
+    long differ = 0;
+    for (int x = 0; x < W; ++x) {
+      Eigen::Vector2d a, b;
+      int expected = 1;
+      if (pipe.rectification().sourcePoint(s, Eigen::Vector2d(x, yc - 0.5), a) &&
+          pipe.rectification().sourcePoint(s, Eigen::Vector2d(x, yc + 0.5), b))
+        expected = int(std::clamp<long>(std::lround(0.65 / (b - a).norm()), 1,
+                                        f6d::stereo::kMaxCensusColumnStep));
+      differ += int(steps[std::size_t(x)]) != expected;
+    }
+    CHECK(differ == 0);
+    centre_step = steps[std::size_t(W / 2)];
+    edge_step = steps[std::size_t(W - 1)];
+  }
+  // The cylinder stretches the fisheye vertically towards the edges (1.8 rows per lens pixel in
+  // the middle, about 5 at 75 degrees).
+  CHECK(centre_step == 1);
+  CHECK(edge_step >= 3);
+  f6d::StereoFrameResult out;
+  pipe.process(f.frame.left, f.frame.right, out);
+  long matched = 0;
+  for (int y = 0; y < out.disparity.height(); ++y)
+    for (int x = 0; x < out.disparity.width(); ++x) matched += out.disparity.valid(x, y);
+  CHECK(matched > long(W) * pipe.size().height / 2);
+  auto bad = p;
+  bad.census_lens_step = 20.0;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, bad),
+                    Catch::Contains("census_lens_step must be in (0, 16]"));
+  auto pz = smallParams<ZssdConfig>();
+  pz.census_lens_step = 0.65;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<ZssdConfig>(f.rig, pz),
+                    Catch::Contains("census_lens_step needs SGM with a census cost"));
 }

@@ -412,6 +412,145 @@ TEST_CASE("Right column shift: the cost at r is the plain cost at r + g(x - r)",
   CHECK_THROWS_AS(both.prepare(l, r), InvalidArgument);
 }
 
+TEST_CASE("Census column steps: each column's descriptors are those of its uniform step",
+          "[stereo][cost]") {
+  std::mt19937 rng(11);
+  const int w = 301, h = 29;  // more than one 256-column block
+  const auto img = randomImage(w, h, rng);
+  // Runs of steps 1..4 of random lengths, including one-column runs and a block boundary.
+  std::vector<std::uint8_t> steps(static_cast<std::size_t>(w));
+  std::uniform_int_distribution<int> len(1, 40), kd(1, 4);
+  for (int x = 0; x < w;) {
+    const int n = len(rng), k = kd(rng);
+    for (int i = 0; i < n && x < w; ++i, ++x) steps[std::size_t(x)] = std::uint8_t(k);
+  }
+  steps[255] = 3;
+  steps[256] = 1;
+  for (CensusMode mode : {CensusMode::Full, CensusMode::CenterSymmetric, CensusMode::Mean}) {
+    CensusParams p;
+    p.window_width = mode == CensusMode::CenterSymmetric ? 9 : 7;
+    p.window_height = 7;  // 25 rows with step 4 (a uniform step is limited to 31 rows)
+    p.mode = mode;
+    INFO("mode " << int(mode));
+    Image<std::uint8_t> pad;
+    Image<std::uint64_t> mixed, mixed_rev;
+    censusTransform(img, p, mixed, pad, 0, steps.data());
+    censusTransform(img, p, mixed_rev, pad, 5, steps.data());
+    long differ = 0;
+    for (int k = 1; k <= 4; ++k) {
+      CensusParams pk = p;
+      pk.step_y = k;
+      Image<std::uint64_t> uni;
+      censusTransform(img, pk, uni, pad);
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+          if (steps[std::size_t(x)] == k)
+            differ += (mixed(x, y) != uni(x, y)) + (mixed_rev(5 + w - 1 - x, y) != uni(x, y));
+    }
+    CHECK(differ == 0);
+  }
+  // In the cost: the column steps of each side reach its descriptors (a cost with uniform
+  // steps is the special case), 32- and 64-bit descriptors.
+  for (CensusMode mode : {CensusMode::Full, CensusMode::CenterSymmetric}) {
+    CensusParams p;
+    p.mode = mode;
+    const auto l = randomImage(97, 11, rng), r = randomImage(97, 11, rng);
+    CensusCost a(p), b(p);
+    a.setColumnSteps(std::vector<std::uint8_t>(97, 2), std::vector<std::uint8_t>(97, 2));
+    CHECK(a.columnSteps());
+    CHECK(a.columnStepsLeft().size() == 97);
+    p.step_y = 2;
+    b.setParams(p);
+    a.prepare(l, r);
+    b.prepare(l, r);
+    CHECK(fullCosts(a, 97, 11, 32) == fullCosts(b, 97, 11, 32));
+  }
+  // Refused: a step out of range, a window taller than 61 rows, sizes that differ.
+  Image<std::uint8_t> pad;
+  Image<std::uint64_t> out;
+  std::vector<std::uint8_t> bad(static_cast<std::size_t>(w), 1);
+  bad[7] = 0;
+  CHECK_THROWS_WITH(censusTransform(img, CensusParams{}, out, pad, 0, bad.data()),
+                    Catch::Contains("column step of column 7"));
+  bad[7] = std::uint8_t(kMaxCensusColumnStep + 1);
+  CHECK_THROWS_AS(censusTransform(img, CensusParams{}, out, pad, 0, bad.data()), InvalidArgument);
+  CensusParams tall;
+  tall.window_width = 3;
+  tall.window_height = 15;
+  bad[7] = 5;
+  CHECK_THROWS_WITH(censusTransform(img, tall, out, pad, 0, bad.data()),
+                    Catch::Contains("more than 61 rows"));
+  CensusCost c;
+  CHECK_THROWS_AS(c.setColumnSteps(std::vector<std::uint8_t>(5, 1), {}), InvalidArgument);
+  c.setColumnSteps(std::vector<std::uint8_t>(5, 1), std::vector<std::uint8_t>(5, 1));
+  const auto l = randomImage(40, 8, rng);
+  CHECK_THROWS_WITH(c.prepare(l, l), Catch::Contains("column steps for width 5"));
+}
+
+TEST_CASE("Census disparity prior: the costs around the prior lowered by the tent, clamped",
+          "[stereo][cost]") {
+  std::mt19937 rng(12);
+  const int w = 83, h = 6, D = 40;
+  const auto l = randomImage(w, h, rng), r = randomImage(w, h, rng);
+  Image<float> centre(w, h);
+  std::uniform_real_distribution<float> u(-2.f, float(D) + 2.f);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      centre(x, y) = (x + y) % 7 == 0 ? std::numeric_limits<float>::quiet_NaN() : u(rng);
+  centre(30, 0) = 10.f;   // integer: all of lambda at 10
+  centre(31, 0) = 10.5f;  // half way: lambda / 2 at 10 and 11 (rounded)
+  for (int lambda : {5, 60}) {
+    INFO("lambda " << lambda);
+    CensusCost plain, prior;
+    prior.setDisparityPrior(centre.view(), lambda);
+    plain.prepare(l, r);
+    prior.prepare(l, r);
+    const auto cp = fullCosts(plain, w, h, D), cq = fullCosts(prior, w, h, D);
+    long differ = 0, lowered = 0, clamped = 0;
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        for (int d = 0; d < std::min(D, x + 1); ++d) {
+          const std::size_t i =
+              (std::size_t(y) * std::size_t(w) + std::size_t(x)) * std::size_t(D) + std::size_t(d);
+          const float c = centre(x, y);
+          int lam = 0;
+          if (std::isfinite(c)) {
+            const float f = std::floor(c);
+            const int a = int(std::lround(float(lambda) * (c - f)));
+            if (d == int(f)) lam = lambda - a;
+            if (d == int(f) + 1) lam = a;
+          }
+          const int expected = std::max(0, cp[i] - lam);
+          differ += cq[i] != expected;
+          lowered += lam > 0;
+          clamped += cp[i] - lam < 0;
+        }
+    CHECK(differ == 0);
+    CHECK(lowered > w * h);
+    if (lambda == 60) CHECK(clamped > 0);  // costs below lambda clamp at 0
+    const auto at = [&](const std::vector<int>& v, int x, int d) {
+      return v[std::size_t(x) * std::size_t(D) + std::size_t(d)];
+    };
+    CHECK(at(cq, 30, 10) == std::max(0, at(cp, 30, 10) - lambda));
+    CHECK(at(cq, 30, 11) == at(cp, 30, 11));
+    CHECK(at(cq, 31, 10) == std::max(0, at(cp, 31, 10) - (lambda - (lambda + 1) / 2)));
+    CHECK(at(cq, 31, 11) == std::max(0, at(cp, 31, 11) - (lambda + 1) / 2));
+  }
+  // Off with lambda 0 or an empty view; lambda outside [0, maxCost] and a wrong size refused.
+  CensusCost off, zero;
+  zero.setDisparityPrior(centre.view(), 0);
+  off.prepare(l, r);
+  zero.prepare(l, r);
+  CHECK(fullCosts(off, w, h, D) == fullCosts(zero, w, h, D));
+  CensusCost c;
+  CHECK_THROWS_WITH(c.setDisparityPrior(centre.view(), c.maxCost() + 1),
+                    Catch::Contains("lambda must be in [0, "));
+  CHECK_THROWS_AS(c.setDisparityPrior(centre.view(), -1), InvalidArgument);
+  Image<float> small(w - 1, h, 0.f);
+  c.setDisparityPrior(small.view(), 3);
+  CHECK_THROWS_WITH(c.prepare(l, r), Catch::Contains("disparity prior"));
+}
+
 TEST_CASE("Census cost rows: values and every ISA against the scalar reference",
           "[stereo][cost][simd]") {
   std::mt19937 rng(5);

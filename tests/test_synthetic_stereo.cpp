@@ -9,7 +9,8 @@
 // SGM bad-1 18.8 % (density 90.0 %), mean |e| 0.48 px, relative depth error at 25-35 m in the
 // central 60 degrees mean 4.95 % / median 3.2 % (0.5 px model: 9.6 %); ZSSD bad-1 31.1 %
 // (density 79.7 %), depth mean 6.5 % / median 3.3 %. Seeds 1,2 and 5,6 gave the same to
-// within 0.4 points. The third case adds StereoPipeline::Params::ground_warp (see there).
+// within 0.4 points. The third case adds StereoPipeline::Params::ground_warp, the fourth
+// ground_prior and census_lens_step (see there).
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -31,7 +32,7 @@ using ZssdPipeline = f6d::StereoPipeline<f6d::presets::CylindricalZssd>;
 using Evaluator = f6d::SyntheticStereoEvaluator<f6d::CylindricalStereo<double>>;
 
 struct Scores {
-  std::vector<f6d::BandScores> sgm, zssd, warp;
+  std::vector<f6d::BandScores> sgm, zssd, warp, prior;
 };
 
 const Scores& scores() {
@@ -51,9 +52,14 @@ const Scores& scores() {
     SgmPipeline::Params pw = ps;
     pw.ground_warp = true;
     SgmPipeline warp(rect, pw);
+    SgmPipeline::Params pp = pw;
+    pp.ground_prior = 4;
+    pp.census_lens_step = 0.65;
+    pp.ground_fit_tolerance = 4.0;  // px at half resolution (8 at full size)
+    SgmPipeline prior(rect, pp);
     Evaluator es(rect.geometry(), rect.validMask(f6d::StereoSide::kLeft),
                  rect.validMask(f6d::StereoSide::kRight), true);
-    Evaluator ez = es, ew = es;
+    Evaluator ez = es, ew = es, ep = es;
     f6d::StereoFrameResult res;
     for (std::uint32_t seed : {3u, 4u}) {
       f6d::sim::IntersectionOptions io;
@@ -75,9 +81,11 @@ const Scores& scores() {
         ez.add(res.disparity, res.range, gt);
         warp.process(frame.left, frame.right, res);
         ew.add(res.disparity, res.range, gt);
+        prior.process(frame.left, frame.right, res);
+        ep.add(res.disparity, res.range, gt);
       }
     }
-    return Scores{es.scores(), ez.scores(), ew.scores()};
+    return Scores{es.scores(), ez.scores(), ew.scores(), ep.scores()};
   }();
   return s;
 }
@@ -148,4 +156,23 @@ TEST_CASE(
   CHECK(centre.depth.scored > 20000);
   CHECK(centre.depth.mean() <= 0.06);
   CHECK(centre.depth.median() <= 0.045);
+}
+
+TEST_CASE(
+    "synthetic fisheye intersection: road plane fitted and favoured, census rows at the lens's "
+    "resolution (ground_prior, census_lens_step, half resolution)") {
+  // Measured: bad-1 6.9 % (warp alone 12.4 %), density 96.4 %; 0-30 degrees 3.2 %, 30-60
+  // 8.0 %, 60-75 12.6 %; depth at 25-35 m in the central 60 degrees mean 4.8 % / median 3.4 %.
+  const Scores& s = scores();
+  print("prior", s.prior);
+  REQUIRE(s.prior.size() == 4);
+  const f6d::BandScores& all = s.prior[0];
+  const f6d::BandScores& centre = s.prior[1];
+  CHECK(all.disparity.scored == s.sgm[0].disparity.scored);
+  CHECK(all.disparity.bad1Rate() <= 0.08);
+  CHECK(all.disparity.bad1Rate() < s.warp[0].disparity.bad1Rate() - 0.04);
+  CHECK(all.disparity.density() >= 0.95);
+  CHECK(centre.disparity.bad1Rate() <= 0.045);
+  CHECK(s.prior[3].disparity.bad1Rate() < s.warp[3].disparity.bad1Rate() - 0.05);
+  CHECK(centre.depth.mean() <= 0.06);
 }

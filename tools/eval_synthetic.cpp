@@ -78,6 +78,13 @@ Stereo pipeline on the rendered fisheye intersection, scored against exact groun
                       disparity, matched, and the road's disparity added back
                       (StereoPipeline::Params::ground_warp; any SGM parameters)
   --ground-warp-margin N  disparities below the road searched with --ground-warp (default 8)
+  --ground-prior L    with --ground-warp and census SGM: two passes per frame, the road plane
+                      fitted to the first, its disparity favoured by up to L in the second
+                      (StereoPipeline::Params::ground_prior)
+  --ground-fit-tolerance T  px from the assumed road that --ground-prior's fit considers
+                      (default 8)
+  --census-lens-step S  census rows spaced by S lens pixels, per column (census SGM;
+                      StereoPipeline::Params::census_lens_step)
   --ground-error P,H  the road plane assumed by --ground-warp / --ground-shear is tilted by P
                       degrees about the vehicle's x axis and raised by H m (default 0,0): how
                       the road prior copes with pitching and bumps
@@ -140,6 +147,9 @@ struct Options {
   bool ground_shear = false;
   bool ground_warp = false;
   int ground_warp_margin = 8;
+  double lens_step = 0.0;
+  int ground_prior = 0;
+  double fit_tol = 8.0;
   int fill_mismatch = -1;  // -1: the parameter set's own, 0 median, 1 similar intensity
   int fill_tolerance = 8;
   double ground_pitch_deg = 0, ground_height = 0;  // error of the assumed road plane
@@ -225,6 +235,12 @@ Options parse(int argc, char** argv) {
         usageError("--fill-mismatch: median or similar[,T]");
       if (v.find(',') != std::string::npos)
         o.fill_tolerance = int(toDouble(a, v.substr(v.find(',') + 1).c_str()));
+    } else if (a == "--ground-fit-tolerance") {
+      o.fit_tol = toDouble(a, value());
+    } else if (a == "--ground-prior") {
+      o.ground_prior = int(toDouble(a, value()));
+    } else if (a == "--census-lens-step") {
+      o.lens_step = toDouble(a, value());
     } else if (a == "--ground-warp-margin") {
       o.ground_warp_margin = int(toDouble(a, value()));
     } else if (a == "--dump") {
@@ -392,6 +408,9 @@ int main(int argc, char** argv) {
     sgm_params.ground_shear = o.ground_shear;
     sgm_params.ground_warp = o.ground_warp;
     sgm_params.ground_warp_margin = o.ground_warp_margin;
+    sgm_params.census_lens_step = o.lens_step;
+    sgm_params.ground_prior = o.ground_prior;
+    sgm_params.ground_fit_tolerance = o.fit_tol;
     {
       const double t = o.ground_pitch_deg * 3.14159265358979323846 / 180.0;
       sgm_params.ground.normal = Eigen::Vector3d(0.0, std::cos(t), -std::sin(t));

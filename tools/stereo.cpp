@@ -73,6 +73,11 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
   --ground-warp            SGM relative to the road: the right image warped by the disparity
                            of the rig's road plane (vehicle frame y = 0), matched, and the
                            road's disparity added back (StereoPipeline::Params::ground_warp)
+  --ground-prior L         with --ground-warp: each frame matched twice, the road plane fitted
+                           to the first pass and its disparity favoured by up to L in the
+                           second (StereoPipeline::Params::ground_prior; census costs)
+  --census-lens-step S     census window rows spaced by S lens pixels, per column
+                           (StereoPipeline::Params::census_lens_step; census costs)
   --ply-frame F            rectified (default: x right, y down, z forward) or vehicle (the
                            rig's mounting: x left, y up, z forward)
   With a rig and no --preset the fisheye parameters are used (census center-symmetric 11x11,
@@ -143,6 +148,8 @@ struct Options {
   Size rect_size{1628, 400};
   double hfov = 150.0, vfov = 25.0, min_distance = 2.5;
   bool ground_warp = false;
+  int ground_prior = 0;
+  double lens_step = 0.0;
   // Point cloud.
   std::string ply;
   bool no_ply = false, ascii = false;
@@ -343,6 +350,20 @@ Options parse(int argc, char** argv) {
       o.min_distance = toDouble("--min-distance", value());
     } else if (a == "--ground-warp") {
       o.ground_warp = true;
+    } else if (a == "--ground-prior") {
+      const std::string v = value();
+      char* end = nullptr;
+      const long l = std::strtol(v.c_str(), &end, 10);
+      if (v.empty() || *end != '\0' || l < 1 || l > 255)
+        usageError("--ground-prior: expected an integer in [1, 255], got '" + v + "'");
+      o.ground_prior = int(l);
+    } else if (a == "--census-lens-step") {
+      const std::string v = value();
+      char* end = nullptr;
+      const double d = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end != '\0' || !(d > 0.0) || !(d <= 16.0))
+        usageError("--census-lens-step: expected a number in (0, 16], got '" + v + "'");
+      o.lens_step = d;
     } else if (a == "--ply-frame") {
       o.ply_frame = value();
       if (o.ply_frame != "rectified" && o.ply_frame != "vehicle")
@@ -395,7 +416,15 @@ Options parse(int argc, char** argv) {
                  "census+gradient");
     if (o.paths == 4) usageError("--paths 4: with a rig use 8 or 16");
     if (o.ground_warp && o.matcher == "zssd") usageError("--ground-warp: needs --matcher sgm");
+    if (o.ground_prior > 0 && !o.ground_warp) usageError("--ground-prior: needs --ground-warp");
+    if ((o.ground_prior > 0 || o.lens_step > 0.0) &&
+        (o.matcher == "zssd" || o.cost.rfind("census+gradient", 0) == 0))
+      usageError(
+          "--ground-prior and --census-lens-step: need --matcher sgm with --cost census, "
+          "census-cs or census-mean");
   } else {
+    if (o.ground_prior > 0 || o.lens_step > 0.0)
+      usageError("--ground-prior and --census-lens-step need a rig");
     if (o.ground_warp)
       usageError("--ground-warp needs a rig (the road plane is the rig's vehicle frame y = 0)");
     if (o.rectify != "cylindrical" || o.ply_frame != "rectified")
@@ -550,6 +579,8 @@ void runPipeline(const Options& o, const StereoRig<typename Config::Camera>& rig
   p.range.max_disparities = o.dmax_set ? o.dmax : 0;
   p.matcher = mp;
   p.ground_warp = o.ground_warp;
+  p.ground_prior = o.ground_prior;
+  p.census_lens_step = o.lens_step;
   p.triangulation.max_range = float(o.max_range);
   Pipeline pipeline(rig, p);
   StereoFrameResult res;

@@ -22,13 +22,17 @@
 /// Threading: plain functions.
 
 #include <cmath>
+#include <cstddef>
 #include <limits>
+#include <vector>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
 #include "f6d/core/error.hpp"
 #include "f6d/image/image.hpp"
+#include "f6d/stereo/disparity.hpp"
 
 namespace f6d {
 
@@ -100,6 +104,96 @@ void groundDisparity(const Geometry& geometry, const Eigen::Isometry3d& T_vehicl
       out.gx(u, v) = road ? diff(u, v, 1, 0) : 0.f;
       out.gy(u, v) = road ? diff(u, v, 0, 1) : 0.f;
     }
+}
+
+/// Samples of fitGroundPlane (reused: reserve once, no allocation per frame).
+struct GroundFitWorkspace {
+  std::vector<Eigen::Vector4d, Eigen::aligned_allocator<Eigen::Vector4d>> points;  ///< x y z d
+  /// Room for the samples of a `size` disparity image.
+  void reserve(Size size) {
+    points.reserve(std::size_t((size.width + 1) / 2) * std::size_t((size.height + 1) / 2));
+  }
+};
+
+/// @brief Fits the road plane to a disparity image: the plane m . p = 1 of the left rectified
+/// frame that minimises sum w (d (m . p - 1))^2 -- d (m . p - 1) is the disparity error of the
+/// triangulated point p, in pixels -- over every second row and column of `disparity` whose
+/// value lies within `tolerance` px of the assumed road's disparity (`assumed_field`, or
+/// computed here when null), by iteratively reweighted least squares with Tukey's weights,
+/// their width shrinking from `tolerance` to 1 px by factors of 0.7, starting from the assumed
+/// plane. Returns false (and leaves `out` unchanged) with fewer than 1000 samples, a singular
+/// system, or a fit more than 5 degrees or 0.5 m from the assumed plane; else `out` is the
+/// plane in the vehicle frame with a unit normal oriented as the assumed one.
+template <class Geometry>
+bool fitGroundPlane(const Geometry& geometry, const Eigen::Isometry3d& T_vehicle_rect,
+                    const stereo::DisparityImage& disparity, const GroundPlane& assumed,
+                    double tolerance, GroundFitWorkspace& ws, GroundPlane& out,
+                    const Image<float>* assumed_field = nullptr) {
+  using S = typename Geometry::Scalar;
+  using V3 = typename Geometry::Vec3;
+  require(tolerance > 0.0, "fitGroundPlane: tolerance must be positive, got ", tolerance);
+  const double nn = assumed.normal.norm();
+  require(nn > 0.0 && std::isfinite(nn), "fitGroundPlane: the plane normal must be non-zero");
+  const int W = disparity.width(), H = disparity.height();
+  GroundDisparity computed;
+  if (!assumed_field) {
+    groundDisparity(geometry, T_vehicle_rect, Size{W, H}, assumed,
+                    std::numeric_limits<double>::max(), computed);
+    assumed_field = &computed.disparity;
+  }
+  require(assumed_field->width() == W && assumed_field->height() == H,
+          "fitGroundPlane: the assumed road's field is ", assumed_field->width(), "x",
+          assumed_field->height(), ", the disparity ", W, "x", H);
+  ws.points.clear();
+  for (int y = 0; y < H; y += 2)
+    for (int x = 0; x < W; x += 2) {
+      const float g = (*assumed_field)(x, y);
+      if (!std::isfinite(g) || !disparity.valid(x, y)) continue;
+      const float dx = disparity.at(x, y);
+      if (std::abs(dx - g) > tolerance) continue;
+      V3 p;
+      if (!geometry.triangulate(V3(S(x), S(y), S(dx)), p)) continue;
+      ws.points.emplace_back(double(p.x()), double(p.y()), double(p.z()), double(dx));
+    }
+  const Eigen::Isometry3d& T = T_vehicle_rect;
+  // The assumed plane in the rectified frame: (R^T n) . p = c - n . t, i.e. m0 . p = 1.
+  const Eigen::Vector3d n_r = T.linear().transpose() * (assumed.normal / nn);
+  const double c_r = (assumed.offset - assumed.normal.dot(T.translation())) / nn;
+  if (ws.points.size() < 1000 || !(std::abs(c_r) > 1e-9)) return false;
+  const Eigen::Vector3d m0 = n_r / c_r;
+  Eigen::Vector3d m = m0;
+  double c = tolerance / 0.7;
+  for (int at_one = 0; at_one < 3;) {
+    c = std::max(1.0, 0.7 * c);
+    at_one += c == 1.0;
+    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d b = Eigen::Vector3d::Zero();
+    for (const Eigen::Vector4d& q : ws.points) {
+      const Eigen::Vector3d p = q.head<3>();
+      const double e = q.w() * (m.dot(p) - 1.0);
+      if (std::abs(e) >= c) continue;
+      const double t = 1.0 - (e / c) * (e / c);
+      const double w = q.w() * q.w() * t * t;
+      A.noalias() += w * p * p.transpose();
+      b.noalias() += w * p;
+    }
+    const Eigen::LDLT<Eigen::Matrix3d> ldlt(A);
+    if (ldlt.info() != Eigen::Success || !(A.trace() > 0.0)) return false;
+    const Eigen::Vector3d mn = ldlt.solve(b);
+    if (!mn.allFinite()) return false;
+    m = mn;
+  }
+  const double cosang = m.normalized().dot(m0.normalized());
+  if (!(cosang > std::cos(5.0 * 3.14159265358979323846 / 180.0)) ||
+      !(std::abs(1.0 / m.norm() - 1.0 / m0.norm()) < 0.5))
+    return false;
+  // (R m) . (p_v - t) = 1, with the assumed plane's orientation and a unit normal.
+  Eigen::Vector3d n_v = T.linear() * m;
+  double off = 1.0 + n_v.dot(T.translation());
+  const double k = (n_v.dot(assumed.normal) < 0.0 ? -1.0 : 1.0) / n_v.norm();
+  out.normal = k * n_v;
+  out.offset = k * off;
+  return true;
 }
 
 }  // namespace f6d

@@ -64,10 +64,12 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <type_traits>
 #include <utility>
 #include <vector>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -107,6 +109,20 @@ template <class M>
 struct HasRightColumnShift<M, std::void_t<decltype(std::declval<M&>().cost().setRightColumnShift(
                                   std::declval<ImageView<const std::int16_t>>()))>>
     : std::true_type {};
+
+template <class M, class = void>
+struct HasColumnSteps : std::false_type {};
+template <class M>
+struct HasColumnSteps<
+    M, std::void_t<decltype(std::declval<M&>().cost().setColumnSteps(
+           std::declval<std::vector<std::uint8_t>>(), std::declval<std::vector<std::uint8_t>>()))>>
+    : std::true_type {};
+
+template <class M, class = void>
+struct HasDisparityPrior : std::false_type {};
+template <class M>
+struct HasDisparityPrior<M, std::void_t<decltype(std::declval<M&>().cost().setDisparityPrior(
+                                std::declval<ImageView<const float>>(), 0))>> : std::true_type {};
 
 template <class C, class = void>
 struct ConfigHasCamera : std::false_type {};
@@ -248,6 +264,23 @@ class StereoPipeline {
     /// ground_shear (InvalidArgument otherwise).
     bool ground_warp = false;
     int ground_warp_margin = 8;
+    /// Census window rows spaced by the lens's resolution (0: off, the cost's own step): in
+    /// column x the rows of the window are k(x) = max(1, round(lens_step * rows(x))) apart,
+    /// rows(x) the rectified rows one source pixel spans there at the image's middle row (per
+    /// camera; 1.8 in the middle of the paper's cylinder, 5 at 75 degrees azimuth). SGM with a
+    /// census cost only (InvalidArgument otherwise).
+    double census_lens_step = 0.0;
+    /// Road prior (0: off; needs ground_warp with a census cost, InvalidArgument otherwise):
+    /// each frame is matched twice. The first pass (no prior) gives the road plane of this
+    /// frame: a robust fit (Tukey weights, in pixels of disparity) to the pixels whose
+    /// disparity is within `ground_fit_tolerance` of the assumed road `ground`, so that pitch,
+    /// roll and height changes of the vehicle are followed (roadPlane(); the assumed plane is
+    /// kept when fewer than 1000 pixels support the fit or it moves by more than 5 degrees or
+    /// 0.5 m). The second pass matches relative to that plane with the cost of its disparity
+    /// lowered by up to `ground_prior` (CensusCost::setDisparityPrior): where the image does
+    /// not tell, the road wins. About twice the matching time.
+    int ground_prior = 0;
+    double ground_fit_tolerance = 8.0;  ///< px
     GroundPlane ground{};
     double ground_max_range = 200.0;  ///< m
   };
@@ -298,6 +331,44 @@ class StereoPipeline {
       } else {
         warped_right_.resize(W, H);  // warps the right image per frame
         warped_right_.fill(0);
+      }
+    }
+    if (params_.ground_prior != 0) {
+      require(params_.ground_warp, "StereoPipeline: ground_prior needs ground_warp");
+      require(params_.ground_prior > 0, "StereoPipeline: ground_prior must be >= 0, got ",
+              params_.ground_prior);
+      require(params_.ground_fit_tolerance > 0.0 && params_.ground_fit_tolerance <= 64.0,
+              "StereoPipeline: ground_fit_tolerance must be in (0, 64] px, got ",
+              params_.ground_fit_tolerance);
+      if constexpr (detail::HasDisparityPrior<DenseStereo>::value) {
+        const int W = rect_.size().width, H = rect_.size().height;
+        pass1_.resize(rect_.size());
+        pass1_.setInvalid();
+        warped_right_.resize(W, H);
+        warped_right_.fill(0);
+        prior_centre_.resize(W, H);
+        prior_centre_.fill(0.f);
+        fit_.reserve(rect_.size());
+        frame_ground_ = ground_;
+        road_plane_ = params_.ground;
+        // Checks lambda against the cost's range now rather than in the first frame.
+        matcher_.cost().setDisparityPrior(prior_centre_.view(), params_.ground_prior);
+        matcher_.cost().setDisparityPrior({}, 0);
+      } else {
+        require(false,
+                "StereoPipeline: ground_prior needs SGM with a census cost (the matcher "
+                "is '",
+                MatcherTraits::kName, "')");
+      }
+    }
+    if (params_.census_lens_step > 0.0) {
+      if constexpr (detail::HasColumnSteps<DenseStereo>::value) {
+        matcher_.cost().setColumnSteps(lensSteps(StereoSide::kLeft), lensSteps(StereoSide::kRight));
+      } else {
+        require(false,
+                "StereoPipeline: census_lens_step needs SGM with a census cost (the "
+                "matcher is '",
+                MatcherTraits::kName, "')");
       }
     }
     if (params_.ground_shear) {
@@ -361,6 +432,31 @@ class StereoPipeline {
             ", the pipeline's size ", size().width, "x", size().height);
     if (params_.ground_warp) {
       if (shift_in_cost_) {
+        if constexpr (detail::HasDisparityPrior<DenseStereo>::value) {
+          if (params_.ground_prior > 0) {
+            // Pass 1 relative to the assumed road, no prior; its road plane; pass 2 below.
+            // Pass 1 on the warped right image: windows aligned with the road (not the
+            // descriptor shift's unwarped windows, which see its slant: the road's disparity
+            // would come out low by a fraction of a pixel and pull the fit).
+            setWarp(ground_.disparity.view());
+            matcher_.cost().setDisparityPrior({}, 0);
+            matcher_.cost().setRightColumnShift({});
+            warpRight(right_rect);
+            MatcherTraits::compute(matcher_, left_rect, warped_right_, range_, pass1_);
+            matcher_.cost().setRightColumnShift(warp_.view());
+            unwarpDisparity(pass1_);
+            fitRoad(pass1_);
+            setWarp(frame_ground_.disparity.view());
+            for (int y = 0; y < size().height; ++y)
+              for (int x = 0; x < size().width; ++x) {
+                const float g = frame_ground_.disparity(x, y);
+                prior_centre_(x, y) = std::isfinite(g) && warp_(x, y) > 0
+                                          ? g - float(warp_(x, y))
+                                          : std::numeric_limits<float>::quiet_NaN();
+              }
+            matcher_.cost().setDisparityPrior(prior_centre_.view(), params_.ground_prior);
+          }
+        }
         MatcherTraits::compute(matcher_, left_rect, right_rect, range_, out);
       } else {
         warpRight(right_rect);
@@ -442,6 +538,10 @@ class StereoPipeline {
   std::size_t matcherWorkspaceBytes() const { return MatcherTraits::workspaceBytes(matcher_); }
   /// Name of the matcher family ("sgm", "hierarchical-zssd").
   static constexpr const char* matcherName() noexcept { return MatcherTraits::kName; }
+  /// The road plane of the last frame (Params::ground_prior; else Params::ground), in the
+  /// vehicle frame, and whether it was fitted (false: the assumed plane was kept).
+  const GroundPlane& roadPlane() const noexcept { return road_plane_; }
+  bool roadPlaneFitted() const noexcept { return road_fitted_; }
 
  private:
   static Params withRectification(Params p, const RectificationOptions& r) {
@@ -455,6 +555,45 @@ class StereoPipeline {
                                           const DisparityRangeOptions& o) {
     return stereo::rangeFromMinDistance(rect.geometry(), rect.size().width, o.min_distance, 0,
                                         o.margin, o.max_disparities);
+  }
+
+  /// warp_ = round(g) where g is finite, else 0.
+  void setWarp(ImageView<const float> g) {
+    for (int y = 0; y < g.height(); ++y)
+      for (int x = 0; x < g.width(); ++x) {
+        const float v = g(x, y);
+        warp_(x, y) = std::isfinite(v) ? std::int16_t(std::lround(v)) : std::int16_t(0);
+      }
+  }
+
+  /// Params::ground_prior: the road plane of pass 1 (fitGroundPlane) and frame_ground_.
+  void fitRoad(const stereo::DisparityImage& d) {
+    road_fitted_ =
+        fitGroundPlane(rect_.geometry(), rect_.T_vehicle_rect(), d, params_.ground,
+                       params_.ground_fit_tolerance, fit_, road_plane_, &ground_.disparity);
+    if (!road_fitted_) road_plane_ = params_.ground;
+    groundDisparity(rect_.geometry(), rect_.T_vehicle_rect(), size(), road_plane_,
+                    params_.ground_max_range, frame_ground_);
+  }
+
+  /// Params::census_lens_step: per column of side s, the census row step.
+  std::vector<std::uint8_t> lensSteps(StereoSide s) const {
+    require(std::isfinite(params_.census_lens_step) && params_.census_lens_step <= 16.0,
+            "StereoPipeline: census_lens_step must be in (0, 16], got ", params_.census_lens_step);
+    const int W = size().width;
+    const double yc = 0.5 * (size().height - 1);
+    std::vector<std::uint8_t> k(static_cast<std::size_t>(W), std::uint8_t(1));
+    for (int x = 0; x < W; ++x) {
+      Eigen::Vector2d a, b;
+      if (!rect_.sourcePoint(s, Eigen::Vector2d(x, yc - 0.5), a) ||
+          !rect_.sourcePoint(s, Eigen::Vector2d(x, yc + 0.5), b))
+        continue;
+      const double src_per_row = (b - a).norm();
+      if (!(src_per_row > 1e-9)) continue;
+      const long v = std::lround(params_.census_lens_step / src_per_row);
+      k[std::size_t(x)] = std::uint8_t(std::clamp<long>(v, 1, stereo::kMaxCensusColumnStep));
+    }
+    return k;
   }
 
   /// Params::ground_warp: right_w(x, y) = right(clamp(x - g(x, y)), y).
@@ -537,6 +676,13 @@ class StereoPipeline {
   Image<std::int16_t> warp_;  // ground_warp: g(x, y)
   bool shift_in_cost_ = false;
   Image<std::uint8_t> warped_right_;  // ground_warp: the warped right image (reused)
+  // ground_prior: first-pass disparity, fitted road, prior centres, fit samples (x, y, z, d).
+  stereo::DisparityImage pass1_;
+  GroundDisparity frame_ground_;
+  GroundPlane road_plane_;
+  bool road_fitted_ = false;
+  Image<float> prior_centre_;
+  GroundFitWorkspace fit_;
   DisparityTriangulator<Geometry> triangulator_;
   Result result_;
   std::uint64_t frames_ = 0;

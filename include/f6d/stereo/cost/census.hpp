@@ -80,16 +80,24 @@ struct CensusParams {
   }
 };
 
+/// Largest per-column vertical step of censusTransform's `column_step_y`.
+inline constexpr int kMaxCensusColumnStep = 8;
+
 /// @brief Computes census descriptors of `img` (window and mode of `p`, borders replicated)
 /// into `out`; `padded` is a scratch image reused between calls.
 /// @param reverse_pad 0: out(x, y) = descriptor of (x, y), out has img's size. > 0: out has
 ///   width + 2 reverse_pad columns, out(j + reverse_pad, y) = descriptor of
 ///   (clamp(width - 1 - j), y) for j in [-reverse_pad, width - 1 + reverse_pad] (the layout
 ///   of CensusCost's right descriptors).
+/// @param column_step_y null: p.step_y everywhere. Else one value per image column in
+///   [1, kMaxCensusColumnStep] replacing p.step_y there: the descriptor of (x, y) is the one
+///   censusTransform gives with step_y = column_step_y[x] (windows of at most 61 rows;
+///   InvalidArgument otherwise).
 /// (D = std::uint64_t, or std::uint32_t for descriptors of at most 32 bits.)
 template <class D = std::uint64_t>
 void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, Image<D>& out,
-                     Image<std::uint8_t>& padded, int reverse_pad = 0);
+                     Image<std::uint8_t>& padded, int reverse_pad = 0,
+                     const std::uint8_t* column_step_y = nullptr);
 
 /// @brief Census descriptors of `img` with a per-pixel affine window: the sample of window
 /// offset (dx, dy) of pixel (x, y) is taken, bilinearly interpolated, at
@@ -161,6 +169,27 @@ void shiftReversedRows(Image<T>& img, ImageView<const std::int16_t> g, int pad, 
 }
 }  // namespace detail
 
+namespace detail {
+/// CensusCost::setDisparityPrior on one cost row: c[x] the prior's disparity of column x.
+template <class T>
+void applyDisparityPrior(const float* c, int lambda, const CostRowLayout& layout, T* out) {
+  for (int x = 0; x < layout.width; ++x) {
+    const float cx = c[x];
+    if (!std::isfinite(cx)) continue;
+    const float fl = std::floor(cx);
+    const int k0 = int(fl) - layout.d_base;
+    const int a = int(std::lround(float(lambda) * (cx - fl)));  // weight of k0 + 1
+    const int lam[2] = {lambda - a, a};
+    for (int i = 0; i < 2; ++i) {
+      const int k = k0 + i;
+      if (lam[i] == 0 || k < layout.valid_begin[x] || k >= layout.valid_end[x]) continue;
+      T& v = out[layout.offset[x] + k - layout.span_begin[x]];
+      v = T(std::max(0, int(v) - lam[i]));
+    }
+  }
+}
+}  // namespace detail
+
 class CensusCost {
  public:
   using cost_type = std::uint8_t;
@@ -197,6 +226,22 @@ class CensusCost {
   /// must outlive the next prepare(), whose images must have its size. Not with a shear.
   void setRightColumnShift(ImageView<const std::int16_t> g) { shift_ = g; }
 
+  /// @brief Vertical sample step per column, replacing params().step_y: the rows of the window
+  /// of a left pixel in column x are step_left[x] apart, those of a right pixel in column x
+  /// step_right[x] apart (censusTransform's column_step_y; e.g. the rows the rectification
+  /// stretches one lens pixel over, pipeline's census_lens_steps). Each in [1,
+  /// kMaxCensusColumnStep]; empty vectors switch it off. Sizes are checked by prepare().
+  void setColumnSteps(std::vector<std::uint8_t> step_left, std::vector<std::uint8_t> step_right) {
+    require(step_left.size() == step_right.size(),
+            "CensusCost::setColumnSteps: left and right steps differ in length (", step_left.size(),
+            " and ", step_right.size(), ")");
+    step_left_ = std::move(step_left);
+    step_right_ = std::move(step_right);
+  }
+  bool columnSteps() const noexcept { return !step_left_.empty(); }
+  const std::vector<std::uint8_t>& columnStepsLeft() const noexcept { return step_left_; }
+  const std::vector<std::uint8_t>& columnStepsRight() const noexcept { return step_right_; }
+
   /// Census descriptors of both images (the right ones stored reversed and padded so that the
   /// cost row is a contiguous scan). Throws InvalidArgument for empty or mismatched images.
   void prepare(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right) {
@@ -214,6 +259,21 @@ class CensusCost {
   /// Cost row of row y in `layout` (the concept's costRow), with the widest compiled ISA.
   void costRow(int y, const CostRowLayout& layout, cost_type* out) const {
     costRowIsa<kBestIsa>(y, layout, out);
+    if (prior_lambda_ > 0) detail::applyDisparityPrior(prior_.row(y), prior_lambda_, layout, out);
+  }
+
+  /// @brief A unary prior on the disparity (e.g. the road's, StereoPipeline::Params::
+  /// ground_prior): in pixel (x, y) with a finite c = centre(x, y), the costs of the two
+  /// integer disparities around c are lowered by lambda (1 - |d - c|) (rounded, a tent one
+  /// disparity wide that keeps the sub-pixel position of c), clamped at 0. Costs elsewhere are
+  /// unchanged. The view must outlive the matching and have the images' size (checked by
+  /// prepare()); lambda 0 or an empty view switches it off. Throws InvalidArgument for lambda
+  /// outside [0, maxCost()].
+  void setDisparityPrior(ImageView<const float> centre, int lambda) {
+    require(lambda >= 0 && lambda <= maxCost(),
+            "CensusCost::setDisparityPrior: lambda must be in [0, ", maxCost(), "], got ", lambda);
+    prior_ = centre;
+    prior_lambda_ = centre.empty() ? 0 : lambda;
   }
 
   /// costRow() with an explicit instruction set (tests compare them bit for bit).
@@ -236,7 +296,7 @@ class CensusCost {
     const auto w = std::size_t(Image<std::uint64_t>::alignedStride(s.width));
     const auto wr = std::size_t(Image<std::uint64_t>::alignedStride(s.width + 2 * kPad));
     const auto wp = std::size_t(Image<std::uint8_t>::alignedStride(s.width + 30));
-    return 8 * std::size_t(s.height) * (w + wr) + 2 * wp * std::size_t(s.height + 30);
+    return 8 * std::size_t(s.height) * (w + wr) + 2 * wp * std::size_t(s.height + 60);
   }
 
  private:
@@ -248,6 +308,16 @@ class CensusCost {
     narrow_ = params_.bits() <= 32;
     if (sheared())
       requireSameSize(right, shear_gx_, "CensusCost::prepare (right image and shear field)");
+    const std::uint8_t* sl = nullptr;
+    const std::uint8_t* sr = nullptr;
+    if (columnSteps()) {
+      require(step_left_.size() == std::size_t(width_),
+              "CensusCost::prepare: column steps for width ", step_left_.size(),
+              ", images of width ", width_);
+      require(!sheared(), "CensusCost: column steps and a shear cannot be combined");
+      sl = step_left_.data();
+      sr = step_right_.data();
+    }
     if (sheared()) {
       if (narrow_)
         detail::shearedCensusSetup(right, params_, shear_gx_, shear_gy_, right32_, kPad);
@@ -260,17 +330,17 @@ class CensusCost {
     auto work = [&](int i) {
       if (narrow_) {
         if (i == 0)
-          censusTransform(left, params_, left32_, padded_[0]);
+          censusTransform(left, params_, left32_, padded_[0], 0, sl);
         else if (!sheared())
-          censusTransform(right, params_, right32_, padded_[1], kPad);
+          censusTransform(right, params_, right32_, padded_[1], kPad, sr);
         if (sheared())
           detail::shearedCensusRows(right, params_, shear_gx_, shear_gy_, right32_, kPad,
                                     i == 0 ? 0 : split, i == 0 ? split : h);
       } else {
         if (i == 0)
-          censusTransform(left, params_, left_desc_, padded_[0]);
+          censusTransform(left, params_, left_desc_, padded_[0], 0, sl);
         else if (!sheared())
-          censusTransform(right, params_, right_rev_, padded_[1], kPad);
+          censusTransform(right, params_, right_rev_, padded_[1], kPad, sr);
         if (sheared())
           detail::shearedCensusRows(right, params_, shear_gx_, shear_gy_, right_rev_, kPad,
                                     i == 0 ? 0 : split, i == 0 ? split : h);
@@ -282,6 +352,8 @@ class CensusCost {
       work(0);
       work(1);
     }
+    if (prior_lambda_ > 0)
+      requireSameSize(left, prior_, "CensusCost::prepare (left image and disparity prior)");
     if (!shift_.empty()) {
       requireSameSize(right, shift_, "CensusCost::prepare (right image and column shift)");
       require(!sheared(), "CensusCost: a column shift and a shear cannot be combined");
@@ -300,7 +372,10 @@ class CensusCost {
   Image<std::uint8_t> padded_[2];
   ImageView<const float> shear_gx_, shear_gy_;
   ImageView<const std::int16_t> shift_;
-  std::vector<std::uint64_t> shift_row_;  // one row of descriptors (reused)
+  std::vector<std::uint64_t> shift_row_;
+  std::vector<std::uint8_t> step_left_, step_right_;  // per-column vertical steps (or empty)
+  ImageView<const float> prior_;                      // setDisparityPrior
+  int prior_lambda_ = 0;                              // one row of descriptors (reused)
 
   template <Isa I>
   void costRow32(int y, const CostRowLayout& layout, cost_type* out) const;
@@ -312,7 +387,8 @@ class CensusCost {
 
 template <class D>
 void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, Image<D>& out,
-                     Image<std::uint8_t>& padded, int reverse_pad) {
+                     Image<std::uint8_t>& padded, int reverse_pad,
+                     const std::uint8_t* column_step_y) {
   static_assert(std::is_same_v<D, std::uint64_t> || std::is_same_v<D, std::uint32_t>,
                 "censusTransform: descriptors are uint64 or uint32");
   require(sizeof(D) == 8 || p.bits() <= 32, "censusTransform: ", p.bits(),
@@ -321,7 +397,20 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
   require(reverse_pad >= 0, "censusTransform: reverse_pad must be >= 0, got ", reverse_pad);
   p.validate();
   const int w = img.width(), h = img.height();
-  const int rx = (p.extentX() - 1) / 2, ry = (p.extentY() - 1) / 2;
+  // Per-column vertical steps: the largest sets the padding; offsets per distinct step.
+  int kmax = p.step_y;
+  if (column_step_y) {
+    kmax = 1;
+    for (int x = 0; x < w; ++x) {
+      require(column_step_y[x] >= 1 && column_step_y[x] <= kMaxCensusColumnStep,
+              "censusTransform: column step of column ", x, " must be in [1, ",
+              kMaxCensusColumnStep, "], got ", int(column_step_y[x]));
+      kmax = std::max(kmax, int(column_step_y[x]));
+    }
+    require((p.window_height - 1) * kmax + 1 <= 61, "censusTransform: column step ", kmax,
+            " makes the ", p.window_height, "-row window span more than 61 rows");
+  }
+  const int rx = (p.extentX() - 1) / 2, ry = (p.window_height - 1) / 2 * kmax;
   // Replicated border of rx columns and ry rows.
   padded.resize(w + 2 * rx, h + 2 * ry);
   for (int y = 0; y < h + 2 * ry; ++y) {
@@ -331,8 +420,13 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
     std::memcpy(d + rx, s, std::size_t(w));
     std::memset(d + rx + w, s[w - 1], std::size_t(rx));
   }
-  int ox[64], oy[64];
-  const int n = detail::censusOffsets(p, ox, oy);
+  int offx[kMaxCensusColumnStep + 1][64], offy[kMaxCensusColumnStep + 1][64];
+  int n = 0;
+  for (int k = 1; k <= kmax; ++k) {
+    CensusParams pk = p;
+    pk.step_y = column_step_y ? k : p.step_y;
+    n = detail::censusOffsets(pk, offx[k], offy[k]);
+  }
   out.resize(w + 2 * reverse_pad, h);
   const CensusMode mode = p.mode;
   // Mean mode: the rounded window mean is computed per block of the output row.
@@ -343,12 +437,24 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
   for (int y = 0; y < h; ++y) {
     const std::uint8_t* centre = pad.row(y + ry) + rx;
     D* orow = out.row(y);
-    for (int xb = 0; xb < w; xb += kBlock) {
-      const int nb = std::min(kBlock, w - xb);
+    // Blocks of at most kBlock columns with one vertical step.
+    for (int xb = 0, nb = 0; xb < w; xb += nb) {
+      const int k = column_step_y ? int(column_step_y[xb]) : kmax;
+      nb = std::min(kBlock, w - xb);
+      if (column_step_y)
+        for (int x = 1; x < nb; ++x)
+          if (column_step_y[xb + x] != k) {
+            nb = x;
+            break;
+          }
+      const int* ox = offx[column_step_y ? k : kmax];
+      const int* oy = offy[column_step_y ? k : kmax];
+      const int step_y = column_step_y ? k : p.step_y;
+      const int ryk = (p.window_height - 1) / 2 * step_y;
       alignas(64) std::uint8_t mean[kBlock];
       if (mode == CensusMode::Mean) {
         alignas(64) std::uint32_t sum[kBlock] = {};
-        for (int dy = -ry; dy <= ry; dy += p.step_y) {
+        for (int dy = -ryk; dy <= ryk; dy += step_y) {
           const std::uint8_t* a = pad.row(y + ry + dy) + xb;
           for (int dx = 0; dx < 2 * rx + 1; dx += p.step_x)
             for (int x = 0; x < nb; ++x) sum[x] += a[x + dx];
