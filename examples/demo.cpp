@@ -8,7 +8,9 @@
 //   3. rectify  - cylindrical (paper Eq. 3, Fig. 8) and, for comparison, planar (Fig. 6)
 //                 rectification tables, 1628 x 400 over 150 x 25 degrees
 //   4. stereo   - StereoPipeline<Config> three times: SGM (global, Section 5.2), the same SGM
-//                 matching relative to the road (Params::ground_warp) and hierarchical ZSSD
+//                 matching relative to the road plane fitted to the frame, which it favours
+//                 where the image does not tell (Params::ground_warp, ground_prior; census
+//                 rows at the lens's resolution, census_lens_step) and hierarchical ZSSD
 //                 (local, Section 5.1), each remap -> disparity -> lens mask -> 3D points with
 //                 covariances; the time of every stage
 //   5. accuracy - against the ground truth: bad-1 (unmatched pixels count as errors), density,
@@ -240,6 +242,9 @@ Stereo stageStereo(const Rectified& rect, const Rendered& r) {
   s.sgm = std::make_unique<SgmPipeline>(rect.cylinder, ps);
   SgmPipeline::Params pr = ps;
   pr.ground_warp = true;
+  pr.ground_prior = 4;
+  pr.census_lens_step = 0.65;
+  pr.ground_fit_tolerance = 8.0 * double(rect.cylinder.size().width) / 1628.0;  // 8 px full size
   s.road = std::make_unique<SgmPipeline>(rect.cylinder, pr);
   s.zssd = std::make_unique<ZssdPipeline>(rect.cylinder, pz);
   const auto& range = s.sgm->disparityRange();

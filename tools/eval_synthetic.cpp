@@ -82,7 +82,7 @@ Stereo pipeline on the rendered fisheye intersection, scored against exact groun
                       fitted to the first, its disparity favoured by up to L in the second
                       (StereoPipeline::Params::ground_prior)
   --ground-fit-tolerance T  px from the assumed road that --ground-prior's fit considers
-                      (default 8)
+                      (default 8 times --scale)
   --census-lens-step S  census rows spaced by S lens pixels, per column (census SGM;
                       StereoPipeline::Params::census_lens_step)
   --ground-error P,H  the road plane assumed by --ground-warp / --ground-shear is tilted by P
@@ -149,7 +149,7 @@ struct Options {
   int ground_warp_margin = 8;
   double lens_step = 0.0;
   int ground_prior = 0;
-  double fit_tol = 8.0;
+  double fit_tol = 0.0;    // 0: 8 px times --scale
   int fill_mismatch = -1;  // -1: the parameter set's own, 0 median, 1 similar intensity
   int fill_tolerance = 8;
   double ground_pitch_deg = 0, ground_height = 0;  // error of the assumed road plane
@@ -238,7 +238,10 @@ Options parse(int argc, char** argv) {
     } else if (a == "--ground-fit-tolerance") {
       o.fit_tol = toDouble(a, value());
     } else if (a == "--ground-prior") {
-      o.ground_prior = int(toDouble(a, value()));
+      const double v = toDouble(a, value());
+      if (!(v >= 1.0 && v <= 255.0 && v == std::floor(v)))
+        usageError("--ground-prior: an integer in [1, 255]");
+      o.ground_prior = int(v);
     } else if (a == "--census-lens-step") {
       o.lens_step = toDouble(a, value());
     } else if (a == "--ground-warp-margin") {
@@ -389,6 +392,11 @@ void writeErrorPicture(const std::string& path, f6d::ImageView<const std::uint8_
 int main(int argc, char** argv) {
   const Options o = parse(argc, argv);
   try {
+    if (o.ground_prior > 0 && !o.ground_warp) usageError("--ground-prior: needs --ground-warp");
+    if ((o.ground_prior > 0 || o.lens_step > 0.0) && (!o.sgm || o.accurate))
+      usageError(
+          "--ground-prior and --census-lens-step: need the census SGM (--params fisheye or "
+          "default)");
     if (o.threads > 0) f6d::setNumThreads(o.threads);
     f6d::sim::DefaultRigOptions rig_options;
     rig_options.scale = o.scale * o.fisheye_scale;
@@ -410,7 +418,7 @@ int main(int argc, char** argv) {
     sgm_params.ground_warp_margin = o.ground_warp_margin;
     sgm_params.census_lens_step = o.lens_step;
     sgm_params.ground_prior = o.ground_prior;
-    sgm_params.ground_fit_tolerance = o.fit_tol;
+    sgm_params.ground_fit_tolerance = o.fit_tol > 0.0 ? o.fit_tol : 8.0 * o.scale;
     {
       const double t = o.ground_pitch_deg * 3.14159265358979323846 / 180.0;
       sgm_params.ground.normal = Eigen::Vector3d(0.0, std::cos(t), -std::sin(t));
@@ -437,6 +445,7 @@ int main(int argc, char** argv) {
     if (o.zssd) zssd = std::make_unique<f6d::StereoPipeline<ZssdConfig>>(rect, zssd_params);
     if (o.ground_shear && !sgm)
       usageError("--ground-shear: needs the census SGM (--params fisheye or default)");
+
     const auto geometry = rect.geometry();
     const f6d::stereo::DisparityRange& range = sgm   ? sgm->disparityRange()
                                                : acc ? acc->disparityRange()

@@ -59,6 +59,13 @@ RIG
   expect 2 "ground-warp needs a rig" "$S" a.png b.png --ground-warp
   expect 2 "ground-warp: needs --matcher sgm" "$S" a.png b.png --rig a.yaml --ground-warp \
     --matcher zssd
+  expect 2 "ground-prior: needs --ground-warp" "$S" a.png b.png --rig a.yaml --ground-prior 4
+  expect 2 "ground-prior: expected an integer" "$S" a.png b.png --rig a.yaml --ground-prior x
+  expect 2 "census-lens-step: expected a number" "$S" a.png b.png --rig a.yaml \
+    --census-lens-step 0
+  expect 2 "need a rig" "$S" a.png b.png --census-lens-step 0.65
+  expect 2 "need --matcher sgm with --cost census" "$S" a.png b.png --rig a.yaml --ground-warp \
+    --ground-prior 4 --cost census+gradient
   if [ -f "$mb/im2.png" ]; then
     expect 1 "differ in size" "$S" "$mb/im2.png" "$data/middlebury_v2/tsukuba/im6.png"
     expect 1 "garbage.yaml" "$S" "$mb/im2.png" "$mb/im6.png" --rig garbage.yaml
@@ -101,6 +108,11 @@ demo)
   [ -s warp.pfm ] || fail "warp.pfm not written"
   if cmp -s warp.pfm tool.pfm; then fail "--ground-warp changed nothing"; fi
   echo "ok: --ground-warp"
+  "$S" demo/left.png demo/right.png --rig demo/rig.yaml -o prior --size 814x200 --ground-warp \
+    --ground-prior 4 --census-lens-step 0.65 --no-ply || fail "f6d-stereo --ground-prior"
+  [ -s prior.pfm ] || fail "prior.pfm not written"
+  if cmp -s prior.pfm warp.pfm; then fail "--ground-prior changed nothing"; fi
+  echo "ok: --ground-prior, --census-lens-step"
   ;;
 ros)
   [ -f "$ros/left.yaml" ] || { echo "skipped: $ros missing"; exit 77; }
@@ -152,6 +164,20 @@ synthetic)
     fail "bad-1: census $own, --ground-shear $shear, accurate filled $acc"
   expect 2 "ground-shear: needs the census SGM" "$bin/f6d-eval-synthetic" --params accurate \
     --ground-shear
+  # The road plane fitted per frame and favoured, census rows at the lens's resolution: fewer
+  # bad pixels again (measured 0.092 -> 0.060).
+  "$bin/f6d-eval-synthetic" --scale 0.5 --seeds 3 --times 0.8 --matchers sgm --quiet \
+    --ground-warp --ground-prior 4 --census-lens-step 0.65 --json >prior.txt ||
+    fail "f6d-eval-synthetic --ground-prior"
+  prior=$(bad1 prior.txt)
+  [ -n "$prior" ] || fail "no SGM bad1 in the JSON of --ground-prior"
+  awk -v w="$warp" -v p="$prior" 'BEGIN { exit !(p < w - 0.015) }' ||
+    fail "bad-1: --ground-warp $warp, with --ground-prior $prior (expected 1.5 points fewer)"
+  echo "ok: bad-1 relative to the road $warp, with the fitted road favoured $prior"
+  expect 2 "ground-prior: needs --ground-warp" "$bin/f6d-eval-synthetic" --ground-prior 4
+  expect 2 "need the census SGM" "$bin/f6d-eval-synthetic" --params accurate --ground-warp \
+    --ground-prior 4
+  expect 2 "ground-prior: an integer" "$bin/f6d-eval-synthetic" --ground-warp --ground-prior 0.5
   expect 2 "fill-mismatch: median or similar" "$bin/f6d-eval-synthetic" --fill-mismatch bogus
   expect 2 "fill-mismatch: median or similar" "$S" a.png b.png --fill-mismatch bogus
   echo "ok: bad-1 census $own, road-slanted windows $shear, accurate filled $acc"

@@ -45,7 +45,13 @@
 ///                 with setRightColumnShift (census, census+gradient and their cross
 ///                 aggregation) shift their right descriptors instead of matching a warped
 ///                 image, so that windows stay those of the unwarped image (fronto-parallel
-///                 objects keep square windows); the result is the same relation;
+///                 objects keep square windows); the result is the same relation. With
+///                 Params::ground_prior (census SGM) the frame is matched twice: pass 1 on
+///                 the warped right image gives the road plane of this frame
+///                 (fitGroundPlane), pass 2 matches relative to that plane with the cost of
+///                 its disparity lowered (CensusCost::setDisparityPrior). With
+///                 Params::census_lens_step the census rows of each column are spaced by the
+///                 lens's resolution there (CensusCost::setColumnSteps);
 /// 3. mask:        disparities of pixels outside the left valid mask, or whose right bilinear
 ///                 footprint (columns floor(x - d) and floor(x - d) + 1) leaves the right valid
 ///                 mask, become invalid: invalid lens regions stay invalid through stereo;
