@@ -17,6 +17,24 @@
 
 using namespace f6d;
 
+namespace {
+/// The paper's rig (pitched 3 degrees, 1.25 m) at quarter resolution, rectified to 407 x 100.
+struct QuarterCylinder {
+  static StereoRig<Equidistant<double>> makeRig() {
+    sim::DefaultRigOptions ro;
+    ro.scale = 0.25;
+    return sim::defaultRig(ro);
+  }
+  static RectificationOptions options() {
+    RectificationOptions o;
+    o.size = {407, 100};
+    return o;
+  }
+  StereoRig<Equidistant<double>> rig = makeRig();
+  RectificationMap<Equidistant<double>, Cylindrical<double>> rect{rig, options()};
+};
+}  // namespace
+
 TEST_CASE("Road disparity of a level pinhole pair: d = fu b (v - cv) / (fv h)",
           "[pipeline][ground]") {
   const double fu = 400, fv = 380, cu = 159.5, cv = 99.5, b = 0.3, h = 1.2;
@@ -52,13 +70,9 @@ TEST_CASE("Road disparity of a level pinhole pair: d = fu b (v - cv) / (fv h)",
 
 TEST_CASE("Road disparity of the paper's rig, cylindrical: the renderer's ground truth",
           "[pipeline][ground]") {
-  // The paper's rig (pitched 3 degrees, 1.25 m) at quarter resolution, rectified to 407 x 100.
-  sim::DefaultRigOptions ro;
-  ro.scale = 0.25;
-  const auto rig = sim::defaultRig(ro);
-  RectificationOptions o;
-  o.size = {407, 100};
-  const RectificationMap<Equidistant<double>, Cylindrical<double>> rect(rig, o);
+  const QuarterCylinder q;
+  const auto& rig = q.rig;
+  const auto& rect = q.rect;
   GroundDisparity road;
   groundDisparity(rect.geometry(), rect.T_vehicle_rect(), rect.size(), GroundPlane(), 1e4, road);
   const auto scene = sim::intersectionScene();
@@ -89,12 +103,9 @@ TEST_CASE("Road disparity of the paper's rig, cylindrical: the renderer's ground
 
 TEST_CASE("Road plane fit: the renderer's exact disparities with objects, from a wrong plane",
           "[pipeline][ground]") {
-  sim::DefaultRigOptions ro;
-  ro.scale = 0.25;
-  const auto rig = sim::defaultRig(ro);
-  RectificationOptions o;
-  o.size = {407, 100};
-  const RectificationMap<Equidistant<double>, Cylindrical<double>> rect(rig, o);
+  const QuarterCylinder q;
+  const auto& rig = q.rig;
+  const auto& rect = q.rect;
   const auto scene = sim::intersectionScene();
   sim::FrameSpec spec;
   SyntheticGroundTruth<Cylindrical<double>> gt(rig, rect.camera(), rect.size());

@@ -205,6 +205,14 @@ typename f6d::StereoPipeline<Config>::Params smallParams() {
   return p;
 }
 
+/// Pixels whose raw disparities differ between two maps of the same size.
+long countDiffering(const f6d::stereo::DisparityImage& a, const f6d::stereo::DisparityImage& b) {
+  long n = 0;
+  for (int y = 0; y < a.height(); ++y)
+    for (int x = 0; x < a.width(); ++x) n += a.raw(x, y) != b.raw(x, y);
+  return n;
+}
+
 struct NoCamera {
   using Virtual = f6d::Cylindrical<double>;
   using DenseStereo = f6d::presets::CensusSgm8;
@@ -489,10 +497,8 @@ TEST_CASE("pipeline output does not depend on the thread count") {
   }
   f6d::setNumThreads(saved);
   for (int t = 1; t < 3; ++t) {
-    bool same_disp = true, same_cloud = r[t].cloud.size() == r[0].cloud.size();
-    for (int y = 0; y < 100; ++y)
-      for (int x = 0; x < 407; ++x)
-        same_disp = same_disp && r[t].disparity.raw(x, y) == r[0].disparity.raw(x, y);
+    const bool same_disp = countDiffering(r[t].disparity, r[0].disparity) == 0;
+    bool same_cloud = r[t].cloud.size() == r[0].cloud.size();
     for (std::size_t i = 0; same_cloud && i < r[0].cloud.size(); ++i)
       same_cloud = r[t].cloud.points[i].p_rect == r[0].cloud.points[i].p_rect &&
                    r[t].cloud.points[i].cov == r[0].cloud.points[i].cov;
@@ -847,11 +853,7 @@ TEST_CASE("ground_warp: matched relative to the road, the road's disparity added
     checkGroundWarp<MiConfig>(f, pm, rm, false);
   }
   f6d::setNumThreads(saved);
-  long differ = 0;
-  for (int y = 0; y < r[0].disparity.height(); ++y)
-    for (int x = 0; x < r[0].disparity.width(); ++x)
-      differ += r[0].disparity.raw(x, y) != r[1].disparity.raw(x, y);
-  CHECK(differ == 0);
+  CHECK(countDiffering(r[0].disparity, r[1].disparity) == 0);
   // Refused: ZSSD (no per-column search), together with ground_shear, a bad margin.
   auto pz = smallParams<ZssdConfig>();
   pz.ground_warp = true;
@@ -962,11 +964,7 @@ TEST_CASE("ground_prior: the road plane fitted per frame, its disparity favoured
     CHECK(masked_differ == 0);
   }
   f6d::setNumThreads(saved);
-  long differ = 0;
-  for (int y = 0; y < r[0].disparity.height(); ++y)
-    for (int x = 0; x < r[0].disparity.width(); ++x)
-      differ += r[0].disparity.raw(x, y) != r[1].disparity.raw(x, y);
-  CHECK(differ == 0);
+  CHECK(countDiffering(r[0].disparity, r[1].disparity) == 0);
   // Refused: without ground_warp, a negative weight, a bad tolerance, costs without a prior.
   auto no_warp = p;
   no_warp.ground_warp = false;

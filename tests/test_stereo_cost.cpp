@@ -128,7 +128,7 @@ TEST_CASE("Census descriptors match a brute-force transform", "[stereo][cost]") 
     for (auto [ww, wh, sx, sy] :
          {std::array{9, 7, 1, 1}, std::array{5, 5, 1, 1}, std::array{3, 1, 1, 1},
           std::array{7, 9, 1, 1}, std::array{5, 5, 2, 2}, std::array{7, 3, 1, 3},
-          std::array{3, 5, 3, 1}}) {
+          std::array{3, 5, 3, 1}, std::array{3, 3, 1, 12}}) {
       CensusParams p;
       p.window_width = ww;
       p.window_height = wh;

@@ -320,11 +320,7 @@ class StereoPipeline {
                       params_.ground_max_range, ground_);
       const int W = rect_.size().width, H = rect_.size().height;
       warp_.resize(W, H);
-      for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) {
-          const float g = ground_.disparity(x, y);
-          warp_(x, y) = std::isfinite(g) ? std::int16_t(std::lround(g)) : std::int16_t(0);
-        }
+      setWarp(ground_.disparity.view());
       std::vector<int> lo(static_cast<std::size_t>(W)), hi(static_cast<std::size_t>(W));
       for (int x = 0; x < W; ++x) {
         lo[std::size_t(x)] = range_.dmin(x) - params_.ground_warp_margin;
@@ -368,6 +364,9 @@ class StereoPipeline {
       }
     }
     if (params_.census_lens_step > 0.0) {
+      require(std::isfinite(params_.census_lens_step) && params_.census_lens_step <= 16.0,
+              "StereoPipeline: census_lens_step must be in (0, 16], got ",
+              params_.census_lens_step);
       if constexpr (detail::HasColumnSteps<DenseStereo>::value) {
         matcher_.cost().setColumnSteps(lensSteps(StereoSide::kLeft), lensSteps(StereoSide::kRight));
       } else {
@@ -452,14 +451,7 @@ class StereoPipeline {
             matcher_.cost().setRightColumnShift(warp_.view());
             unwarpDisparity(pass1_);
             fitRoad(pass1_);
-            setWarp(frame_ground_.disparity.view());
-            for (int y = 0; y < size().height; ++y)
-              for (int x = 0; x < size().width; ++x) {
-                const float g = frame_ground_.disparity(x, y);
-                prior_centre_(x, y) = std::isfinite(g) && warp_(x, y) > 0
-                                          ? g - float(warp_(x, y))
-                                          : std::numeric_limits<float>::quiet_NaN();
-              }
+            setWarp(frame_ground_.disparity.view(), &prior_centre_);
             matcher_.cost().setDisparityPrior(prior_centre_.view(), params_.ground_prior);
           }
         }
@@ -563,12 +555,16 @@ class StereoPipeline {
                                         o.margin, o.max_disparities);
   }
 
-  /// warp_ = round(g) where g is finite, else 0.
-  void setWarp(ImageView<const float> g) {
+  /// warp_ = round(g) where g is finite, else 0; with `residual`, also the road's disparity
+  /// relative to the warp, g - warp_, where the warp is positive (NaN elsewhere: no prior).
+  void setWarp(ImageView<const float> g, Image<float>* residual = nullptr) {
     for (int y = 0; y < g.height(); ++y)
       for (int x = 0; x < g.width(); ++x) {
         const float v = g(x, y);
-        warp_(x, y) = std::isfinite(v) ? std::int16_t(std::lround(v)) : std::int16_t(0);
+        const std::int16_t w = std::isfinite(v) ? std::int16_t(std::lround(v)) : std::int16_t(0);
+        warp_(x, y) = w;
+        if (residual)
+          (*residual)(x, y) = w > 0 ? v - float(w) : std::numeric_limits<float>::quiet_NaN();
       }
   }
 
@@ -584,8 +580,6 @@ class StereoPipeline {
 
   /// Params::census_lens_step: per column of side s, the census row step.
   std::vector<std::uint8_t> lensSteps(StereoSide s) const {
-    require(std::isfinite(params_.census_lens_step) && params_.census_lens_step <= 16.0,
-            "StereoPipeline: census_lens_step must be in (0, 16], got ", params_.census_lens_step);
     const int W = size().width;
     const double yc = 0.5 * (size().height - 1);
     std::vector<std::uint8_t> k(static_cast<std::size_t>(W), std::uint8_t(1));

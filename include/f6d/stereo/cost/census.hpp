@@ -420,12 +420,13 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
     std::memcpy(d + rx, s, std::size_t(w));
     std::memset(d + rx + w, s[w - 1], std::size_t(rx));
   }
+  // Sample offsets: slot 0 with p.step_y, slot k with the column step k (same count).
   int offx[kMaxCensusColumnStep + 1][64], offy[kMaxCensusColumnStep + 1][64];
-  int n = 0;
-  for (int k = 1; k <= kmax; ++k) {
+  const int n = detail::censusOffsets(p, offx[0], offy[0]);
+  for (int k = 1; column_step_y && k <= kmax; ++k) {
     CensusParams pk = p;
-    pk.step_y = column_step_y ? k : p.step_y;
-    n = detail::censusOffsets(pk, offx[k], offy[k]);
+    pk.step_y = k;
+    detail::censusOffsets(pk, offx[k], offy[k]);
   }
   out.resize(w + 2 * reverse_pad, h);
   const CensusMode mode = p.mode;
@@ -439,7 +440,7 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
     D* orow = out.row(y);
     // Blocks of at most kBlock columns with one vertical step.
     for (int xb = 0, nb = 0; xb < w; xb += nb) {
-      const int k = column_step_y ? int(column_step_y[xb]) : kmax;
+      const int k = column_step_y ? int(column_step_y[xb]) : 0;  // offset slot
       nb = std::min(kBlock, w - xb);
       if (column_step_y)
         for (int x = 1; x < nb; ++x)
@@ -447,9 +448,9 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
             nb = x;
             break;
           }
-      const int* ox = offx[column_step_y ? k : kmax];
-      const int* oy = offy[column_step_y ? k : kmax];
-      const int step_y = column_step_y ? k : p.step_y;
+      const int* ox = offx[k];
+      const int* oy = offy[k];
+      const int step_y = k > 0 ? k : p.step_y;
       const int ryk = (p.window_height - 1) / 2 * step_y;
       alignas(64) std::uint8_t mean[kBlock];
       if (mode == CensusMode::Mean) {
