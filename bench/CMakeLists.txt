@@ -35,3 +35,9 @@ if(OpenCV_FOUND)
 else()
   message(STATUS "f6d: OpenCV not found, the f6d-compare-* benchmarks are not built")
 endif()
+
+# The stereo kernels timed with the build's run-time choice of instruction set (no OpenCV
+# needed): scripts/compare_native.sh runs it from a default and a -march=native build.
+add_executable(f6d-isa-speed ${CMAKE_CURRENT_SOURCE_DIR}/isa_speed.cpp)
+target_link_libraries(f6d-isa-speed PRIVATE f6d::f6d f6d_dev_flags)
+target_include_directories(f6d-isa-speed PRIVATE ${CMAKE_CURRENT_BINARY_DIR})

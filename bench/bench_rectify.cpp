@@ -1,9 +1,9 @@
 // Rectification micro-benchmarks (Google Benchmark, linked into f6d-bench):
 // - rectify/build/<threads>: RectificationMap construction for the paper's rig (1628 x 1236
 //   equidistant fisheye, both cameras) to the default 1628 x 400 cylinder;
-// - rectify/remap/<kernel>/<threads>: one 1628 x 400 image from a 1628 x 1236 source, for every
-//   compiled kernel (scalar, sse2, avx2, avx512);
-// - rectify/remap_pair/<threads>: both images in one call (auto kernel).
+// - rectify/remap/<isa>/<threads>: one 1628 x 400 image from a 1628 x 1236 source, for every
+//   instruction set this CPU can run (f6d::usableIsas(): scalar, sse2, avx2, avx512);
+// - rectify/remap_pair/<threads>: both images in one call (the map's Isa, f6d::bestIsa()).
 // The thread count is the last argument (f6d::setNumThreads); items/s counts output pixels.
 // Outputs are passed to benchmark::DoNotOptimize / ClobberMemory.
 //
@@ -18,6 +18,7 @@
 #include <string>
 
 #include "f6d/core/parallel.hpp"
+#include "f6d/core/simd.hpp"
 #include "f6d/rectify/rectification.hpp"
 #include "f6d/sim/rig.hpp"
 
@@ -66,11 +67,11 @@ void BM_Build(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * 2 * 1628 * 400);
 }
 
-void BM_Remap(benchmark::State& state, f6d::RemapKernel kernel) {
+void BM_Remap(benchmark::State& state, f6d::Isa isa) {
   ThreadScope threads(static_cast<int>(state.range(0)));
   Fixture& f = fixture();
   for (auto _ : state) {
-    f.map->remap(f6d::StereoSide::kLeft, f.src[0], f.out[0], 0, kernel);
+    f.map->remap(f6d::StereoSide::kLeft, f.src[0], f.out[0], 0, isa);
     benchmark::DoNotOptimize(f.out[0].data());
     benchmark::ClobberMemory();
   }
@@ -97,9 +98,9 @@ const bool kRegistered = [] {
       ->Arg(2)
       ->Unit(benchmark::kMillisecond)
       ->UseRealTime();
-  for (f6d::RemapKernel k : f6d::availableRemapKernels()) {
-    benchmark::RegisterBenchmark((std::string("rectify/remap/") + f6d::remapKernelName(k)).c_str(),
-                                 [k](benchmark::State& s) { BM_Remap(s, k); })
+  for (f6d::Isa isa : f6d::usableIsas()) {
+    benchmark::RegisterBenchmark((std::string("rectify/remap/") + f6d::isaName(isa)).c_str(),
+                                 [isa](benchmark::State& s) { BM_Remap(s, isa); })
         ->Arg(1)
         ->Arg(2)
         ->Unit(benchmark::kMicrosecond)

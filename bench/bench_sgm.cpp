@@ -70,13 +70,19 @@ long checksum(const DisparityImage& d) {
   return s;
 }
 
-template <class Cost, int Paths, Isa I = kBestIsa>
+/// Arguments: threads, instruction set (index into f6d::kAllIsas; -1: f6d::bestIsa()).
+template <class Cost, int Paths>
 void BM_SGM(benchmark::State& state) {
   const Pair& p = benchPair();
   const int threads = int(state.range(0));
+  const Isa isa = state.range(1) < 0 ? bestIsa() : kAllIsas[state.range(1)];
+  if (!isaUsable(isa)) {
+    state.SkipWithError((std::string(isaName(isa)) + " is not usable on this CPU").c_str());
+    return;
+  }
   const int saved = numThreads();
   setNumThreads(threads);
-  SemiGlobalMatcher<Cost, Paths, I> sgm;
+  SemiGlobalMatcher<Cost, Paths> sgm(SgmParams(), Cost(), isa);
   DisparityImage d;
   for (auto _ : state) {
     sgm.compute(p.left, p.right, 0, 128, d);
@@ -90,7 +96,7 @@ void BM_SGM(benchmark::State& state) {
   state.counters["threads"] = threads;
   state.counters["aggregate_ms"] = sgm.timings().aggregate_ms;
   state.counters["post_ms"] = sgm.timings().post_ms;
-  state.SetLabel(std::string(Cost::kName) + " " + isaName(I));
+  state.SetLabel(std::string(Cost::kName) + " " + isaName(isa));
 }
 
 void BM_CensusTransform(benchmark::State& state) {
@@ -144,7 +150,7 @@ void BM_RemoveSpeckles(benchmark::State& state) {
   const Pair& p = benchPair();
   SemiGlobalMatcher<CensusCost, 8> sgm;
   SgmParams sp;
-  sp.speckle_size = 0;
+  sp.post.speckle_size = 0;
   sgm.setParams(sp);
   DisparityImage d0, d;
   sgm.compute(p.left, p.right, 0, 128, d0);
@@ -160,12 +166,23 @@ void BM_RemoveSpeckles(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK_TEMPLATE(BM_SGM, CensusCost, 8)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
-BENCHMARK_TEMPLATE(BM_SGM, CensusCost, 16)->Arg(2)->Unit(benchmark::kMillisecond);
-BENCHMARK_TEMPLATE(BM_SGM, CensusCost, 4)->Arg(2)->Unit(benchmark::kMillisecond);
-BENCHMARK_TEMPLATE(BM_SGM, CensusGradientCost, 8)->Arg(2)->Unit(benchmark::kMillisecond);
-BENCHMARK_TEMPLATE(BM_SGM, CensusCost, 8, Isa::Scalar)
-    ->Arg(2)
+BENCHMARK_TEMPLATE(BM_SGM, CensusCost, 8)
+    ->ArgNames({"threads", "isa"})
+    ->Args({1, -1})
+    ->Args({2, -1})
+    ->Args({2, 2})
+    ->Args({2, 1})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(BM_SGM, CensusCost, 16)
+    ->ArgNames({"threads", "isa"})
+    ->Args({1, -1})
+    ->Args({2, -1})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(BM_SGM, CensusCost, 4)->Args({2, -1})->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(BM_SGM, CensusGradientCost, 8)->Args({2, -1})->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(BM_SGM, CensusCost, 8)
+    ->ArgNames({"threads", "isa"})
+    ->Args({2, 0})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);
 BENCHMARK(BM_CensusTransform)->Unit(benchmark::kMillisecond);

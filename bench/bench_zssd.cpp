@@ -2,10 +2,10 @@
 // kernels, on the pair of f6d-compare-zssd: the intersection scene rendered through the
 // default fisheye rig and rectified to the 1628 x 400 cylinder, 128 disparities, window 7.
 //
-//   BM_ZssdDense/T          dense map with T threads (widest compiled ISA)
-//   BM_ZssdDenseScalar/T    the same with the plain scalar kernels (ZssdIsa::Scalar)
+//   BM_ZssdDense/T          dense map with T threads (bestIsa(): the widest the CPU has)
+//   BM_ZssdDenseScalar/T    the same with the plain scalar kernels (Isa::Scalar)
 //   BM_ZssdSparse/P/T       P points (random, valid region) with T threads
-//   BM_ZssdBlockKernel/I    one 16 x 8 block, 8 disparities (I: 0 scalar, 1 best ISA)
+//   BM_ZssdBlockKernel/I    one 16 x 8 block, 8 disparities (I: 0 scalar, 1 bestIsa())
 //   BM_ZssdCostRow          ZssdCost::costRow, 128 disparities for every column
 //
 // Times are wall clock (UseRealTime); outputs are consumed (DoNotOptimize) so that nothing is
@@ -71,29 +71,28 @@ struct ThreadScope {
   int saved;
 };
 
-template <f6d::stereo::ZssdIsa I>
-void denseBench(benchmark::State& state) {
+void denseBench(benchmark::State& state, f6d::Isa isa) {
   const ZssdPair& p = zssdPair();
   ThreadScope threads(int(state.range(0)));
-  f6d::stereo::HierarchicalZssd m(benchParams());
+  f6d::stereo::HierarchicalZssd m(benchParams(), isa);
   f6d::stereo::DisparityImage d;
-  m.compute<I>(p.left, p.right, d);  // warm-up: workspaces
+  m.compute(p.left, p.right, d);  // warm-up: workspaces
   for (auto _ : state) {
-    m.compute<I>(p.left, p.right, d);
+    m.compute(p.left, p.right, d);
     benchmark::DoNotOptimize(d.row(200));
     benchmark::ClobberMemory();
   }
   state.counters["valid_pct"] = 100.0 * double(d.countValid()) / (p.left.width() * 400.0);
-  state.SetLabel(f6d::stereo::zssdIsaName(I));
+  state.SetLabel(f6d::isaName(isa));
 }
 
 void BM_ZssdDense(benchmark::State& state) {
-  denseBench<f6d::stereo::kZssdBestIsa>(state);
+  denseBench(state, f6d::bestIsa());
 }
 BENCHMARK(BM_ZssdDense)->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 void BM_ZssdDenseScalar(benchmark::State& state) {
-  denseBench<f6d::stereo::ZssdIsa::Scalar>(state);
+  denseBench(state, f6d::Isa::Scalar);
 }
 BENCHMARK(BM_ZssdDenseScalar)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 
@@ -128,8 +127,7 @@ BENCHMARK(BM_ZssdSparse)
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
-template <f6d::stereo::ZssdIsa I>
-void kernelBench(benchmark::State& state) {
+void kernelBench(benchmark::State& state, f6d::Isa isa) {
   namespace d = f6d::stereo::detail;
   const ZssdPair& p = zssdPair();
   constexpr int kPad = 160;
@@ -155,19 +153,19 @@ void kernelBench(benchmark::State& state) {
   a.out = out.data();
   a.out_row = 8 * 16;
   a.out_d = 16;
-  for (auto _ : state) {
-    d::zssdBlockCosts<I>(a, 3);
-    benchmark::DoNotOptimize(out.data());
-    benchmark::ClobberMemory();
-  }
+  d::zssdWithIsa(isa, [&](auto tag) {
+    using K = d::ZssdKernels<decltype(tag)::value>;
+    for (auto _ : state) {
+      K::blockCosts(a, 3);
+      benchmark::DoNotOptimize(out.data());
+      benchmark::ClobberMemory();
+    }
+  });
   state.SetItemsProcessed(state.iterations() * 8 * 8 * 16);  // pixel-disparities
-  state.SetLabel(f6d::stereo::zssdIsaName(I));
+  state.SetLabel(f6d::isaName(isa));
 }
 void BM_ZssdBlockKernel(benchmark::State& state) {
-  if (state.range(0) == 0)
-    kernelBench<f6d::stereo::ZssdIsa::Scalar>(state);
-  else
-    kernelBench<f6d::stereo::kZssdBestIsa>(state);
+  kernelBench(state, state.range(0) == 0 ? f6d::Isa::Scalar : f6d::bestIsa());
 }
 BENCHMARK(BM_ZssdBlockKernel)->Arg(0)->Arg(1);
 

@@ -6,7 +6,7 @@
 // rendered on the intersection scene, rectified to the default 1628 x 400 cylinder (150 x 25
 // degrees), both cameras per call. --synthetic uses smoothed random images instead.
 // Per thread count (1 and 2; cv::setNumThreads and f6d::setNumThreads set alike) every
-// repetition times OpenCV and each compiled f6d kernel once, interleaved; medians of
+// repetition times OpenCV and each f6d kernel this CPU can run once, interleaved; medians of
 // --repeats runs (default 51) are printed with the ratio OpenCV / f6d. Also: the table build
 // time (median of 7), the output difference between the two libraries and of each against the
 // exact float bilinear interpolation, the load average before and after, the compiler flags.
@@ -37,6 +37,7 @@
 
 #include "bench_info.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/core/simd.hpp"
 #if __has_include(<stb_image.h>) && __has_include(<stb_image_write.h>)
 #include "f6d/io/image_io.hpp"
 #define F6D_COMPARE_HAVE_IO 1
@@ -283,9 +284,11 @@ int main(int argc, char** argv) {
   const std::string load_before = loadAverage();
   std::printf("f6d-compare-rectify: f6d::remap vs cv::remap (CV_16SC2 + CV_16UC1, INTER_LINEAR)\n");
   std::printf("compiler flags: %s\n", F6D_BENCH_COMPILER_FLAGS);
-  std::printf("OpenCV %s; f6d kernels compiled:", CV_VERSION);
+  std::printf("OpenCV %s; f6d kernels usable:", CV_VERSION);
   for (auto k : f6d::availableRemapKernels()) std::printf(" %s", f6d::remapKernelName(k));
   std::printf(" (auto = %s)\n", f6d::remapKernelName(f6d::bestRemapKernel()));
+  std::printf("f6d Isa in use: %s (chosen at run time: f6d::bestIsa(), F6D_ISA overrides)\n",
+              f6d::isaName(f6d::bestIsa()));
   std::printf("load average before: %s (2 cores shared with other jobs)\n", load_before.c_str());
 
   const auto rig = f6d::sim::defaultRig();
@@ -406,7 +409,7 @@ int main(int argc, char** argv) {
   for (auto k : kernels) std::printf(" %-24s", f6d::remapKernelName(k));
   std::printf(" ratio cv/f6d(auto)\n");
   const std::size_t best = static_cast<std::size_t>(
-      std::find(kernels.begin(), kernels.end(), f6d::bestRemapKernel()) - kernels.begin());
+      std::find(kernels.begin(), kernels.end(), f6d::remapKernelOf(m.isa())) - kernels.begin());
   const auto cell = [](const Timing& t) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "%.3f [%.3f] / %.3f", t.median, t.min, t.cpu);
@@ -471,7 +474,7 @@ int main(int argc, char** argv) {
         "\"repeats\":%d,\"build_ms_1t\":%.2f,\"build_ms_2t\":%.2f,\"build_min_ms_2t\":%.2f,"
         "\"auto_kernel\":\"%s\"",
         F6D_BENCH_COMPILER_FLAGS, synthetic ? "synthetic" : "rendered", repeats, build_ms[0],
-        build_ms[1], build_min[1], f6d::remapKernelName(f6d::bestRemapKernel()));
+        build_ms[1], build_min[1], f6d::isaName(m.isa()));
     for (const Row& r : rows) {
       std::printf(",\"t%d\":{\"cv_threads\":%d,\"cv_ms\":%.4f,\"cv_min_ms\":%.4f", r.threads,
                   r.cv_threads, r.cv.median, r.cv.min);

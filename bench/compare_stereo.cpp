@@ -1,5 +1,5 @@
 // f6d-compare-stereo: f6d's Semi-Global Matcher against OpenCV's StereoSGBM (and StereoBM) in
-// the same process, on the same pairs, scored by the same code (f6d/stereo/eval.hpp).
+// the same process, on the same pairs, scored by the same code (f6d/eval/disparity_eval.hpp).
 //
 // (a) accuracy: Middlebury v2 (tsukuba, venus, barn2, bull, poster, sawtooth; im2 left, im6
 //     right), ONE parameter set for f6d (the "accurate" preset, docs/stereo.md) and for OpenCV
@@ -13,11 +13,13 @@
 // (c) speed: a rendered cylindrical rectified pair (sim, 1628 x 400), 128 disparities, 2
 //     threads (f6d::setNumThreads, cv::setNumThreads), median wall time of --runs runs (>= 15):
 //     f6d census 8 and 16 paths (default parameters: uniqueness, left-right check, speckles;
-//     no median, no hole filling) against StereoSGBM MODE_SGBM and MODE_HH (block size 3) and
-//     StereoBM (block size 15). OpenCV computes columns >= 128 only (no padding: in its favour).
+//     no median, no hole filling) against StereoSGBM MODE_SGBM and MODE_HH (block size 3; both
+//     run on one thread whatever cv::setNumThreads says), its parallel modes MODE_SGBM_3WAY and
+//     MODE_HH4 (which use the threads) and StereoBM (block size 15). OpenCV computes columns
+//     >= 128 only (no padding: in its favour). --threads N sets both libraries' thread count.
 //
 // Usage: f6d-compare-stereo [--data DIR] [--runs N] [--skip-accuracy] [--skip-radiometric]
-//                           [--skip-speed] [--json]
+//                           [--skip-speed] [--threads N] [--json]
 // Prints every figure with the thread counts and compiler flags; --json adds a one-line JSON
 // summary as the last line.
 #include <algorithm>
@@ -40,6 +42,7 @@
 
 #include "bench_info.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/eval/disparity_eval.hpp"
 #include "f6d/io/image_io.hpp"
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/sim/renderer.hpp"
@@ -49,7 +52,6 @@
 #include "f6d/stereo/cost/census_gradient.hpp"
 #include "f6d/stereo/cost/cross_aggregation.hpp"
 #include "f6d/stereo/cost/mutual_information.hpp"
-#include "f6d/stereo/eval.hpp"
 #include "f6d/stereo/hierarchical_zssd.hpp"
 #include "f6d/stereo/postprocess.hpp"
 #include "f6d/stereo/sgm.hpp"
@@ -116,7 +118,7 @@ SgmParams accurateParams() {
 /// own hole filling, the left image as its guide: "filled the same way").
 DisparityImage opencvFilled(const cv::Mat& l, const cv::Mat& r, int mode, bool fill,
                             PostprocessWorkspace& ws,
-                            const HoleFillParams& fp = accurateParams().fill) {
+                            const HoleFillParams& fp = accurateParams().post.fill) {
   const int nd = kNumDisp;
   auto sgbm = makeSgbm(mode, nd, 1);
   cv::Mat lp, rp, d16;
@@ -182,14 +184,14 @@ StereoScores runF6d(const SceneData& s, const Image<std::uint8_t>& right, const 
 /// voting, hole filling and the final median as in the SGM.
 StereoScores runAccurateVoting(const SceneData& s) {
   SgmParams p = accurateParams();
-  p.fill_holes = false;
+  p.post.fill_holes = false;
   SemiGlobalMatcher<AccurateCost, 16> sgm(p, AccurateCost(accurateAggregation()));
   DisparityImage d;
   sgm.compute(s.left, s.right, 0, kNumDisp, d);
   RegionVotingWorkspace vw;
   regionVoting(d, s.left, accurateAggregation(), RegionVotingParams(), vw);
   PostprocessWorkspace ws;
-  fillHoles(d, &sgm.rightDisparity(), p.fill, ws, s.left.view());
+  fillHoles(d, &sgm.rightDisparity(), p.post.fill, ws, s.left.view());
   medianFilter3x3(d, ws);
   return evaluateDisparity(d, s.gt_left.view(), s.gt_right.view());
 }
@@ -270,6 +272,7 @@ int main(int argc, char** argv) {
   std::string data = F6D_BENCH_DATA_DIR;
   int runs = 21;
   bool json = false, do_acc = true, do_rad = true, do_speed = true;
+  int speed_threads = 2;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--data" && i + 1 < argc)
@@ -284,19 +287,23 @@ int main(int argc, char** argv) {
       do_rad = false;
     else if (a == "--skip-speed")
       do_speed = false;
+    else if (a == "--threads" && i + 1 < argc)
+      speed_threads = std::max(1, std::atoi(argv[++i]));
     else {
       std::fprintf(stderr,
                    "usage: f6d-compare-stereo [--data DIR] [--runs N] [--skip-accuracy] "
-                   "[--skip-radiometric] [--skip-speed] [--json]\n");
+                   "[--skip-radiometric] [--skip-speed] [--threads N] [--json]\n");
       return 2;
     }
   }
   std::printf("f6d-compare-stereo: compiler flags: %s\n", F6D_BENCH_COMPILER_FLAGS);
-  std::printf("  f6d ISA %s, OpenCV %s, hardware threads %u, load average %.2f\n",
-              isaName(kBestIsa), CV_VERSION, std::thread::hardware_concurrency(), loadAverage());
+  std::printf(
+      "  f6d ISA %s (chosen at run time; F6D_ISA overrides), OpenCV %s, hardware threads "
+      "%u, load average %.2f\n",
+      isaName(bestIsa()), CV_VERSION, std::thread::hardware_concurrency(), loadAverage());
   std::ostringstream js;
-  js << "{\"compiler_flags\":\"" << F6D_BENCH_COMPILER_FLAGS << "\",\"isa\":\"" << isaName(kBestIsa)
-     << "\"";
+  js << "{\"compiler_flags\":\"" << F6D_BENCH_COMPILER_FLAGS << "\",\"isa\":\""
+     << isaName(bestIsa()) << "\"";
 
   try {
     std::vector<SceneData> scenes;
@@ -531,8 +538,8 @@ int main(int argc, char** argv) {
       renderer.render(scene.scene, 1.0, frame, 1);
       const Image<std::uint8_t>& l = frame.left;
       const Image<std::uint8_t>& r = frame.right;
-      setNumThreads(2);
-      cv::setNumThreads(2);
+      setNumThreads(speed_threads);
+      cv::setNumThreads(speed_threads);
       std::printf(
           "\n(c) speed: rendered cylindrical pair %dx%d, %d disparities, f6d threads %d, "
           "OpenCV threads %d, median of %d runs (wall clock), load average %.2f\n",
@@ -549,6 +556,10 @@ int main(int argc, char** argv) {
       const Timing tsgbm = timeRuns([&] { sgbm->compute(lm, rm, out); }, runs);
       auto hh = makeSgbm(cv::StereoSGBM::MODE_HH, D, 3);
       const Timing thh = timeRuns([&] { hh->compute(lm, rm, out); }, std::max(15, runs / 2));
+      auto sgbm3 = makeSgbm(cv::StereoSGBM::MODE_SGBM_3WAY, D, 3);
+      const Timing tsgbm3 = timeRuns([&] { sgbm3->compute(lm, rm, out); }, runs);
+      auto hh4 = makeSgbm(cv::StereoSGBM::MODE_HH4, D, 3);
+      const Timing thh4 = timeRuns([&] { hh4->compute(lm, rm, out); }, std::max(15, runs / 2));
       auto bm = cv::StereoBM::create(D, 15);
       const Timing tbm = timeRuns([&] { bm->compute(lm, rm, out); }, runs);
       const std::size_t ws8 = s8.workspaceBytes(), ws16 = s16.workspaceBytes();
@@ -558,8 +569,10 @@ int main(int argc, char** argv) {
       };
       line("f6d SGM census 9x7, 8 paths", t8);
       line("f6d SGM census 9x7, 16 paths", t16);
-      line("OpenCV StereoSGBM MODE_SGBM", tsgbm);
-      line("OpenCV StereoSGBM MODE_HH", thh);
+      line("OpenCV MODE_SGBM (1 thread)", tsgbm);
+      line("OpenCV MODE_HH (1 thread)", thh);
+      line("OpenCV MODE_SGBM_3WAY (parallel)", tsgbm3);
+      line("OpenCV MODE_HH4 (parallel)", thh4);
       line("OpenCV StereoBM 15x15", tbm);
       std::printf(
           "  f6d 8 paths: %.1f %% matched, workspace %.1f MB; 16 paths: workspace %.1f MB\n",
@@ -571,6 +584,12 @@ int main(int argc, char** argv) {
           thh.median_ms / t16.median_ms, tbm.median_ms / t8.median_ms);
       std::printf("  ratios (min wall):    MODE_SGBM / f6d-8 %.2fx, MODE_HH / f6d-8 %.2fx\n",
                   tsgbm.min_ms / t8.min_ms, thh.min_ms / t8.min_ms);
+      std::printf(
+          "  against the parallel modes (same thread count): MODE_SGBM_3WAY / f6d-8 %.2fx, "
+          "MODE_HH4 / f6d-16 %.2fx, MODE_HH4 / f6d-8 %.2fx (MODE_SGBM and MODE_HH use one "
+          "thread: their ratios compare single-threaded OpenCV with f6d on %d threads)\n",
+          tsgbm3.median_ms / t8.median_ms, thh4.median_ms / t16.median_ms,
+          thh4.median_ms / t8.median_ms, numThreads());
       std::printf("  load average at the end %.2f (other work on the machine inflates times)\n",
                   loadAverage());
       js << ",\"speed\":{\"width\":" << W << ",\"height\":" << H << ",\"disparities\":" << D
@@ -578,7 +597,8 @@ int main(int argc, char** argv) {
          << ",\"f6d_census8_ms\":" << t8.median_ms << ",\"f6d_census8_min_ms\":" << t8.min_ms
          << ",\"f6d_census16_ms\":" << t16.median_ms << ",\"f6d_census16_min_ms\":" << t16.min_ms
          << ",\"opencv_sgbm_ms\":" << tsgbm.median_ms << ",\"opencv_hh_ms\":" << thh.median_ms
-         << ",\"opencv_bm_ms\":" << tbm.median_ms
+         << ",\"opencv_bm_ms\":" << tbm.median_ms << ",\"opencv_sgbm_3way_ms\":" << tsgbm3.median_ms
+         << ",\"opencv_hh4_ms\":" << thh4.median_ms
          << ",\"ratio_sgbm\":" << tsgbm.median_ms / t8.median_ms
          << ",\"ratio_hh\":" << thh.median_ms / t8.median_ms << ",\"workspace8_bytes\":" << ws8
          << ",\"workspace16_bytes\":" << ws16 << ",\"load_average\":" << loadAverage() << "}";

@@ -17,6 +17,9 @@
 // (matchPoints) for --points (default 5000) random points of the valid region, checked
 // against the dense map at the same pixels; accuracy of both dense maps against the ground
 // truth (bad-1 on valid pixels, density = valid / pixels with ground truth).
+// Threads: --threads, default f6d::numThreads() (F6D_NUM_THREADS, else one per hardware
+// thread). The instruction set is f6d::bestIsa() (the widest the CPU has; F6D_ISA overrides),
+// printed in the first line and in the JSON summary.
 // The last line with --json is a JSON summary.
 //
 // Usage: f6d-compare-zssd [--json] [--runs N] [--threads T] [--window W] [--points P]
@@ -176,7 +179,7 @@ Accuracy accuracy(const Pair& p, Disp disp) {
 
 int main(int argc, char** argv) {
   bool json = false, sequential = false;
-  int runs = 21, threads = 2, window = 7, npoints = 5000;
+  int runs = 21, threads = f6d::numThreads(), window = 7, npoints = 5000;
   std::string middlebury;
   for (int i = 1; i < argc; ++i) {
     const auto arg = [&](const char* name) { return !std::strcmp(argv[i], name) && i + 1 < argc; };
@@ -204,7 +207,7 @@ int main(int argc, char** argv) {
   }
   const std::string load_before = loadAverage();
   std::printf("f6d-compare-zssd: f6d::stereo::HierarchicalZssd (dense, %s) vs cv::StereoBM\n",
-              f6d::stereo::zssdIsaName(f6d::stereo::kZssdBestIsa));
+              f6d::isaName(f6d::bestIsa()));
   std::printf("compiler flags: %s\n", F6D_BENCH_COMPILER_FLAGS);
   std::printf("OpenCV %s; load average before: %s (2 cores shared with other jobs)\n", CV_VERSION,
               load_before.c_str());
@@ -324,8 +327,8 @@ int main(int argc, char** argv) {
         "\"workspace_mb\": %.2f, \"compiler_flags\": \"%s\", \"load_before\": \"%s\", "
         "\"load_after\": \"%s\"}\n",
         middlebury.empty() ? "rendered" : middlebury.c_str(), w, h, window, prm.levels,
-        f6d::stereo::zssdIsaName(f6d::stereo::kZssdBestIsa), f6d::numThreads(), cv::getNumThreads(),
-        runs, sequential ? "sequential" : "interleaved", f6d_med, f6d_min, cv_med, cv_min,
+        f6d::isaName(zssd.isa()), f6d::numThreads(), cv::getNumThreads(), runs,
+        sequential ? "sequential" : "interleaved", f6d_med, f6d_min, cv_med, cv_min,
         cv_med / f6d_med, f6d_med <= 12.0 && f6d_med < cv_med ? "true" : "false", acc_f6d.bad1,
         acc_f6d.density, acc_bm.bad1, acc_bm.density, npoints, sparse_med, sparse_mismatch,
         zssd.workspaceBytes() / 1e6, F6D_BENCH_COMPILER_FLAGS, load_before.c_str(),

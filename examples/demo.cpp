@@ -9,8 +9,9 @@
 //                 rectification tables, 1628 x 400 over 150 x 25 degrees
 //   4. stereo   - StereoPipeline<Config> three times: SGM (global, Section 5.2), the same SGM
 //                 matching relative to the road plane fitted to the frame, which it favours
-//                 where the image does not tell (Params::ground_warp, ground_prior; census
-//                 rows at the lens's resolution, census_lens_step) and hierarchical ZSSD
+//                 where the image does not tell (presets::CylindricalRoadSgm: RoadAligned
+//                 with a DisparityPriorCost; census rows at the lens's resolution,
+//                 CensusParams::lens_step) and hierarchical ZSSD
 //                 (local, Section 5.1), each remap -> disparity -> lens mask -> 3D points with
 //                 covariances; the time of every stage
 //   5. accuracy - against the ground truth: bad-1 (unmatched pixels count as errors), density,
@@ -43,19 +44,21 @@
 
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/io/cloud_ply.hpp"
 #include "f6d/io/image_io.hpp"
 #include "f6d/io/ply.hpp"
 #if F6D_HAVE_YAML
 #include "f6d/io/rig_file.hpp"
 #endif
+#include "f6d/eval/synthetic_eval.hpp"
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
-#include "f6d/pipeline/synthetic_eval.hpp"
 #include "f6d/rectify/rectification.hpp"
 #include "f6d/sim/renderer.hpp"
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scenes.hpp"
 #include "f6d/viz/colormap.hpp"
+#include "f6d/viz/disparity.hpp"
 #include "f6d/viz/draw.hpp"
 
 namespace {
@@ -63,6 +66,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using Camera = f6d::Equidistant<double>;
 using SgmPipeline = f6d::StereoPipeline<f6d::presets::CylindricalSgm>;
+using RoadPipeline = f6d::StereoPipeline<f6d::presets::CylindricalRoadSgm>;
 using ZssdPipeline = f6d::StereoPipeline<f6d::presets::CylindricalZssd>;
 using Cylinder = f6d::RectificationMap<Camera, f6d::Cylindrical<double>>;
 using Plane = f6d::RectificationMap<Camera, f6d::Pinhole<double>>;
@@ -217,7 +221,8 @@ Rectified stageRectify(const World& w, const Rendered& r, const Options& o) {
 
 // ---- Stage 4: stereo pipelines ----------------------------------------------------------------
 struct Stereo {
-  std::unique_ptr<SgmPipeline> sgm, road;  // road: the same SGM relative to the road
+  std::unique_ptr<SgmPipeline> sgm;
+  std::unique_ptr<RoadPipeline> road;  // the same SGM relative to the road
   std::unique_ptr<ZssdPipeline> zssd;
   f6d::StereoFrameResult sgm_result, road_result, zssd_result;
 };
@@ -240,12 +245,11 @@ Stereo stageStereo(const Rectified& rect, const Rendered& r) {
   ZssdPipeline::Params pz;
   pz.matcher = f6d::presets::rectifiedFisheyeZssd();
   s.sgm = std::make_unique<SgmPipeline>(rect.cylinder, ps);
-  SgmPipeline::Params pr = ps;
-  pr.ground_warp = true;
-  pr.ground_prior = 4;
-  pr.census_lens_step = 0.65;
-  pr.ground_fit_tolerance = 8.0 * double(rect.cylinder.size().width) / 1628.0;  // 8 px full size
-  s.road = std::make_unique<SgmPipeline>(rect.cylinder, pr);
+  RoadPipeline::Params pr;
+  pr.range = ps.range;
+  pr.matcher = f6d::presets::rectifiedFisheyeRoadSgm();
+  pr.matcher.road.fit_tolerance = 8.0 * double(rect.cylinder.size().width) / 1628.0;  // 8 px full
+  s.road = std::make_unique<RoadPipeline>(rect.cylinder, pr);
   s.zssd = std::make_unique<ZssdPipeline>(rect.cylinder, pz);
   const auto& range = s.sgm->disparityRange();
   std::printf(
@@ -351,9 +355,9 @@ void stageWrite(const Rendered& r, const Rectified& rect, const Stereo& s, const
   // searched disparity (nearer is brighter), unmatched dark green.
   const float dmax = 0.4f * float(s.sgm->disparityRange().maxDisparity());
   f6d::Image<f6d::Rgb8> dsgm, droad, dzssd;
-  f6d::stereo::colorizeDisparity(sg.disparity, 0.f, dmax, dsgm);
-  f6d::stereo::colorizeDisparity(s.road_result.disparity, 0.f, dmax, droad);
-  f6d::stereo::colorizeDisparity(s.zssd_result.disparity, 0.f, dmax, dzssd);
+  f6d::viz::colorizeDisparity(sg.disparity, 0.f, dmax, dsgm);
+  f6d::viz::colorizeDisparity(s.road_result.disparity, 0.f, dmax, droad);
+  f6d::viz::colorizeDisparity(s.zssd_result.disparity, 0.f, dmax, dzssd);
   write("disparity_sgm.png", dsgm.view());
   write("disparity_road.png", droad.view());
   write("disparity_zssd.png", dzssd.view());

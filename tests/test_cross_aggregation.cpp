@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <type_traits>
 #include <vector>
 
 #include <catch2/catch.hpp>
@@ -13,6 +14,7 @@
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/census_gradient.hpp"
 #include "f6d/stereo/cost/cross_aggregation.hpp"
+#include "f6d/stereo/cost/disparity_prior.hpp"
 #include "f6d/stereo/cost/zssd.hpp"
 #include "f6d/stereo/postprocess.hpp"
 #include "f6d/stereo/sgm.hpp"
@@ -316,6 +318,46 @@ TEST_CASE("cross aggregation: the SGM sets the range; outside it costs are maxCo
   CHECK(differ == 0);
 }
 
+TEST_CASE("cost wrappers: the base's optional members forwarded (CostWrapper)") {
+  using X = CrossAggregatedCost<CensusCost>;
+  using P = DisparityPriorCost<X>;
+  STATIC_REQUIRE(f6d::stereo::detail::HasSetIsa<X>::value);
+  STATIC_REQUIRE(f6d::stereo::detail::HasTeamPrepare<X>::value);
+  STATIC_REQUIRE(f6d::stereo::detail::HasRightColumnShift<X>::value);
+  STATIC_REQUIRE(f6d::stereo::detail::HasLensResolution<X>::value);
+  STATIC_REQUIRE(!f6d::stereo::detail::HasRightColumnShift<CrossAggregatedCost<ZssdCost>>::value);
+  STATIC_REQUIRE(!f6d::stereo::detail::HasLensResolution<CrossAggregatedCost<ZssdCost>>::value);
+  STATIC_REQUIRE(
+      f6d::stereo::detail::HasSetDisparityRange<P>::value);  // the aggregation's, through the prior
+  STATIC_REQUIRE(f6d::stereo::detail::HasRightColumnShift<P>::value);
+  STATIC_REQUIRE(std::is_same_v<P::cost_type, CensusCost::cost_type>);
+  CensusParams cp;
+  cp.lens_step = 0.65;
+  P cost{X(CrossAggregationParams(), CensusCost(cp))};
+  cost.setIsa(Isa::Scalar);
+  CHECK(cost.base().base().isa() == Isa::Scalar);
+  cost.setLensResolution(std::vector<double>(48, 0.2), std::vector<double>(48, 0.5));
+  REQUIRE(cost.base().base().columnSteps());
+  CHECK(int(cost.base().base().columnStepsLeft()[0]) == 3);   // round(0.65 / 0.2)
+  CHECK(int(cost.base().base().columnStepsRight()[0]) == 1);  // round(0.65 / 0.5)
+  cost.setDisparityRange(DisparityRange::uniform(48, 0, 16));
+  CHECK(cost.base().minDisparity() == 0);
+  CHECK(cost.base().maxDisparity() == 16);
+  CHECK(cost.maxCost() == cost.base().base().maxCost());
+  // In the SGM: the same disparities as the aggregation alone while no disparity is favoured.
+  const Image<std::uint8_t> l = patchImage(48, 20, 5), r = shifted(l, -4, 6);
+  SemiGlobalMatcher<P, 8> with_prior(SgmParams(), cost);
+  SemiGlobalMatcher<X, 8> alone(SgmParams(), cost.base());
+  DisparityImage a, b;
+  with_prior.compute(l, r, 0, 16, a);
+  alone.compute(l, r, 0, 16, b);
+  long differ = 0;
+  for (int y = 0; y < a.height(); ++y)
+    for (int x = 0; x < a.width(); ++x) differ += a.raw(x, y) != b.raw(x, y);
+  CHECK(differ == 0);
+  CHECK(with_prior.cost().workspaceBytes() == with_prior.cost().base().workspaceBytes());
+}
+
 TEST_CASE("cross aggregation: bad input throws InvalidArgument") {
   auto bad = [](auto f) {
     CrossAggregationParams p;
@@ -365,7 +407,7 @@ TEST_CASE("cross aggregation: SGM on aggregated costs is no worse against ground
     return double(bad) / double(n);
   };
   SgmParams sp;
-  sp.fill_holes = true;
+  sp.post.fill_holes = true;
   DisparityImage d;
   SemiGlobalMatcher<CensusGradientCost, 8> plain(sp);
   plain.compute(s.left, s.right, 0, 24, d);
@@ -526,7 +568,7 @@ TEST_CASE("SgmParams::region_voting is regionVoting after the matcher, before ho
   const test::StereoScene s = noisyBoxScene(5, 19);
   using Cost = CrossAggregatedCost<CensusGradientCost>;
   SgmParams plain;
-  plain.median = true;
+  plain.post.median = true;
   SemiGlobalMatcher<Cost, 8> a(plain, Cost(CrossAggregationParams::accuratePreset()));
   DisparityImage expected;
   a.compute(s.left, s.right, 0, 24, expected);
@@ -534,7 +576,7 @@ TEST_CASE("SgmParams::region_voting is regionVoting after the matcher, before ho
   regionVoting(expected, s.left, CrossAggregationParams::accuratePreset(), RegionVotingParams(),
                ws);
   SgmParams voting = plain;
-  voting.region_voting = true;
+  voting.post.region_voting = true;
   SemiGlobalMatcher<Cost, 8> b(voting, Cost(CrossAggregationParams::accuratePreset()));
   DisparityImage got;
   b.compute(s.left, s.right, 0, 24, got);
@@ -547,11 +589,11 @@ TEST_CASE("SgmParams::region_voting is regionVoting after the matcher, before ho
   a.compute(s.left, s.right, 0, 24, before);
   CHECK(got.countValid() > before.countValid());  // voting filled some
   // With hole filling too, every pixel has a disparity.
-  voting.fill_holes = true;
+  voting.post.fill_holes = true;
   SemiGlobalMatcher<Cost, 8> c(voting, Cost(CrossAggregationParams::accuratePreset()));
   c.compute(s.left, s.right, 0, 24, got);
   CHECK(got.countValid() == std::size_t(got.width()) * std::size_t(got.height()));
   // Bad voting parameters are refused when voting is on.
-  voting.voting.min_share = 100;
+  voting.post.voting.min_share = 100;
   CHECK_THROWS_AS(voting.validate(), InvalidArgument);
 }

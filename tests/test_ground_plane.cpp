@@ -8,8 +8,8 @@
 
 #include "f6d/camera/rectified_stereo.hpp"
 #include "f6d/camera/stereo_rig.hpp"
+#include "f6d/eval/synthetic_eval.hpp"
 #include "f6d/pipeline/ground_plane.hpp"
-#include "f6d/pipeline/synthetic_eval.hpp"
 #include "f6d/rectify/rectification.hpp"
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scenes.hpp"

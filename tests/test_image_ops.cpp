@@ -16,6 +16,7 @@
 #include "test_support.hpp"
 
 using namespace f6d;
+using f6d::test::randomImage;
 
 namespace {
 
@@ -99,20 +100,6 @@ Image<double> refPyrDown(const Image<T>& src) {
       out(x, y) = s / 256.0;
     }
   return out;
-}
-
-template <typename T>
-Image<T> randomImage(int w, int h, unsigned seed) {
-  std::mt19937 rng(seed);
-  Image<T> img(w, h);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      if constexpr (std::is_same_v<T, std::uint8_t>)
-        img(x, y) = static_cast<std::uint8_t>(rng() & 0xff);
-      else
-        img(x, y) = std::uniform_real_distribution<float>(-1.f, 1.f)(rng);
-    }
-  return img;
 }
 
 // Largest |a - b| over the image; NaN propagates to +inf so that it fails any tolerance.

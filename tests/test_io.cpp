@@ -19,6 +19,7 @@
 #include "test_support.hpp"
 
 using namespace f6d;
+using f6d::test::randomImage;
 namespace fs = std::filesystem;
 
 namespace {
@@ -38,27 +39,6 @@ void putBytes(const fs::path& p, const std::vector<std::uint8_t>& b) {
 }
 void putText(const fs::path& p, const std::string& s) {
   putBytes(p, reinterpret_cast<const std::uint8_t*>(s.data()), s.size());
-}
-
-template <typename T>
-Image<T> randomImage(int w, int h, unsigned seed) {
-  std::mt19937 rng(seed);
-  Image<T> img(w, h);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      if constexpr (std::is_same_v<T, std::uint8_t> || std::is_same_v<T, std::uint16_t>) {
-        img(x, y) = static_cast<T>(rng());
-      } else if constexpr (std::is_same_v<T, float>) {
-        img(x, y) = std::uniform_real_distribution<float>(-1e3f, 1e3f)(rng);
-      } else if constexpr (std::is_same_v<T, Rgb<float>>) {
-        std::uniform_real_distribution<float> u(-1.f, 1.f);
-        img(x, y) = {u(rng), u(rng), u(rng)};
-      } else {
-        using C = decltype(T::r);
-        img(x, y) = T{static_cast<C>(rng()), static_cast<C>(rng()), static_cast<C>(rng())};
-      }
-    }
-  return img;
 }
 
 // A view of a larger image, so that stride != width.
@@ -232,7 +212,7 @@ TEST_CASE("PGM/PPM round trips, 8 and 16 bit, big-endian samples", "[io]") {
 
 TEST_CASE("PFM round trips, byte orders and bottom-to-top rows", "[io]") {
   const fs::path dir = test::scratchDir("io-pfm");
-  auto f = randomImage<float>(19, 7, 11);
+  auto f = randomImage<float>(19, 7, 11, -1e3f, 1e3f);
   f(0, 0) = std::numeric_limits<float>::infinity();
   f(1, 0) = -std::numeric_limits<float>::infinity();
   f(2, 0) = std::numeric_limits<float>::quiet_NaN();
@@ -571,7 +551,7 @@ TEST_CASE("truncated files raise FormatError at every cut", "[io][errors]") {
   const auto g8 = randomImage<std::uint8_t>(24, 16, 21);
   const auto g16 = randomImage<std::uint16_t>(12, 9, 22);
   const auto rgb = randomImage<Rgb8>(20, 12, 23);
-  const auto f = randomImage<float>(7, 5, 24);
+  const auto f = randomImage<float>(7, 5, 24, -1e3f, 1e3f);
   io::writeImage((dir / "a.png").string(), g8);
   io::writeImage((dir / "b.png").string(), g16);
   io::writeImage((dir / "c.jpg").string(), rgb);

@@ -10,7 +10,7 @@
 using namespace f6d;
 
 TEST_CASE("parallelForChunks covers the range once with fixed chunk boundaries", "[parallel]") {
-  for (int threads : {1, 2, 3, 8}) {
+  for (int threads : {1, 2, 3, 7, 8}) {
     for (int n : {1, 2, 7, 100, 1001}) {
       std::vector<int> hits(static_cast<std::size_t>(n), 0);
       std::vector<std::pair<int, int>> ranges(5, {-1, -1});

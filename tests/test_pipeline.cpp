@@ -18,9 +18,10 @@
 #include <vector>
 
 #include "f6d/core/parallel.hpp"
+#include "f6d/eval/synthetic_eval.hpp"
+#include "f6d/io/cloud_ply.hpp"
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
-#include "f6d/pipeline/synthetic_eval.hpp"
 #include "f6d/sim/renderer.hpp"
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scenes.hpp"
@@ -157,6 +158,18 @@ struct FloatConfig {
   using Virtual = f6d::Cylindrical<float>;
   using DenseStereo = f6d::presets::CensusSgm8;
 };
+/// Equidistant fisheye -> cylinder -> the matcher M.
+template <class M>
+struct CylinderConfig {
+  using Camera = Fisheye;
+  using Virtual = f6d::Cylindrical<double>;
+  using DenseStereo = M;
+};
+using MiSgm = f6d::stereo::SemiGlobalMatcher<f6d::stereo::MutualInformationCost, 8>;
+using ShearConfig = CylinderConfig<f6d::presets::RoadShearedCensusSgm8>;  // road-sheared windows
+using WarpConfig = CylinderConfig<f6d::presets::RoadCensusSgm8>;  // census shifted by the road
+using MiWarpConfig = CylinderConfig<f6d::RoadAligned<MiSgm>>;     // right image warped
+using PriorConfig = f6d::presets::CylindricalRoadSgm;             // two passes, road favoured
 
 /// Allocations made by f().
 template <class F>
@@ -242,6 +255,79 @@ TEST_CASE("pipeline configuration concept") {
   STATIC_REQUIRE(f6d::detail::IsRectifiedCamera<f6d::Pinhole<float>>::value);
   STATIC_REQUIRE(f6d::StereoPipeline<SgmConfig>::kCylindrical);
   STATIC_REQUIRE(!f6d::StereoPipeline<PlanarConfig>::kCylindrical);
+  // Road-aligned matchers are matchers like any other; how they take the road out, and whether
+  // a prior is used, follow from the cost's type (rules between them: static_asserts).
+  STATIC_REQUIRE(f6d::checkStereoPipelineConfig<ShearConfig>());
+  STATIC_REQUIRE(f6d::checkStereoPipelineConfig<WarpConfig>());
+  STATIC_REQUIRE(f6d::checkStereoPipelineConfig<MiWarpConfig>());
+  STATIC_REQUIRE(f6d::checkStereoPipelineConfig<PriorConfig>());
+  STATIC_REQUIRE(f6d::kRoadAlignable<f6d::presets::CensusSgm8>);
+  STATIC_REQUIRE(!f6d::kRoadAlignable<f6d::stereo::HierarchicalZssd>);  // no per-column search
+  using Shear = ShearConfig::DenseStereo;
+  using Warp = WarpConfig::DenseStereo;
+  using MiWarp = MiWarpConfig::DenseStereo;
+  using Prior = PriorConfig::DenseStereo;
+  STATIC_REQUIRE(Shear::kShear);  // shears instead of warping: never both
+  STATIC_REQUIRE(!Shear::kShiftInCost);
+  STATIC_REQUIRE(!Shear::kPrior);
+  STATIC_REQUIRE(Warp::kShiftInCost);
+  STATIC_REQUIRE(!Warp::kShear);
+  STATIC_REQUIRE(!Warp::kPrior);
+  STATIC_REQUIRE(!MiWarp::kShiftInCost);  // warps the image
+  STATIC_REQUIRE(Prior::kPrior);
+  STATIC_REQUIRE(Prior::kShiftInCost);  // a prior always comes with the warp
+  // A prior needs a cost that shifts its descriptors: mutual information does not.
+  STATIC_REQUIRE(
+      !f6d::stereo::detail::HasRightColumnShift<f6d::stereo::MutualInformationCost>::value);
+  // Census rows at the lens's resolution: a census cost (wrapped or not) only.
+  STATIC_REQUIRE(f6d::stereo::detail::HasLensResolution<f6d::stereo::CensusCost>::value);
+  STATIC_REQUIRE(f6d::stereo::detail::HasLensResolution<
+                 f6d::stereo::DisparityPriorCost<f6d::stereo::CensusCost>>::value);
+  STATIC_REQUIRE(!f6d::stereo::detail::HasLensResolution<f6d::stereo::ShearedCensusCost>::value);
+  STATIC_REQUIRE(!f6d::stereo::detail::HasLensResolution<f6d::stereo::ZssdCost>::value);
+  STATIC_REQUIRE(
+      !f6d::stereo::detail::HasLensResolution<f6d::stereo::MutualInformationCost>::value);
+}
+
+TEST_CASE("a pipeline is movable: the moved-to pipeline processes frames as the original") {
+  STATIC_REQUIRE(std::is_nothrow_move_constructible_v<f6d::StereoPipeline<SgmConfig>>);
+  STATIC_REQUIRE(std::is_nothrow_move_assignable_v<f6d::StereoPipeline<SgmConfig>>);
+  STATIC_REQUIRE(std::is_nothrow_move_constructible_v<f6d::StereoPipeline<PriorConfig>>);
+  STATIC_REQUIRE(std::is_nothrow_move_constructible_v<f6d::StereoPipeline<ZssdConfig>>);
+  STATIC_REQUIRE(!std::is_copy_constructible_v<f6d::StereoPipeline<SgmConfig>>);
+  const Fixture& f = fixture();
+  auto check = [&](auto tag, const auto& params) {
+    using Pipe = f6d::StereoPipeline<typename decltype(tag)::type>;
+    Pipe reference(f.rig, params), original(f.rig, params);
+    f6d::StereoFrameResult r_ref, r_moved, r_assigned;
+    // One frame before the move (workspaces grown, frame counter at 1), one after.
+    reference.process(f.frame2.left, f.frame2.right, r_ref);
+    original.process(f.frame2.left, f.frame2.right, r_moved);
+    reference.process(f.frame.left, f.frame.right, r_ref);
+    Pipe moved(std::move(original));
+    moved.process(f.frame.left, f.frame.right, r_moved);
+    CHECK(r_moved.frame == 1);
+    CHECK(countDiffering(r_moved.disparity, r_ref.disparity) == 0);
+    REQUIRE(r_moved.cloud.size() == r_ref.cloud.size());
+    long differ = 0;
+    for (std::size_t i = 0; i < r_ref.cloud.size(); ++i)
+      differ += !(r_moved.cloud.points[i].p_rect == r_ref.cloud.points[i].p_rect);
+    CHECK(differ == 0);
+    // Move assignment over a pipeline built with other parameters.
+    auto other = params;
+    other.range.min_distance = 4.0;
+    Pipe assigned(f.rig, other);
+    assigned = std::move(moved);
+    assigned.process(f.frame.left, f.frame.right, r_assigned);
+    CHECK(assigned.params().range.min_distance == params.range.min_distance);
+    CHECK(countDiffering(r_assigned.disparity, r_ref.disparity) == 0);
+  };
+  check(std::common_type<SgmConfig>(), smallParams<SgmConfig>());
+  auto pp = smallParams<PriorConfig>();
+  pp.matcher.road.fit_tolerance = 3.0;
+  check(std::common_type<PriorConfig>(), pp);
+  check(std::common_type<ShearConfig>(), smallParams<ShearConfig>());
+  check(std::common_type<ZssdConfig>(), smallParams<ZssdConfig>());
 }
 
 TEST_CASE("per-column disparity range from the geometry and the minimum distance") {
@@ -542,23 +628,20 @@ TEST_CASE("no allocation per frame (SGM, ZSSD, planar)") {
     CHECK(run(pipe) == 0);
   }
   {
-    auto p = smallParams<SgmConfig>();
-    p.ground_shear = true;
-    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    f6d::StereoPipeline<ShearConfig> pipe(f.rig, smallParams<ShearConfig>());
     CHECK(run(pipe) == 0);
   }
   {
-    auto p = smallParams<SgmConfig>();
-    p.ground_warp = true;
-    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    f6d::StereoPipeline<WarpConfig> pipe(f.rig, smallParams<WarpConfig>());
     CHECK(run(pipe) == 0);
   }
   {
-    auto p = smallParams<SgmConfig>();
-    p.ground_warp = true;
-    p.ground_prior = 4;
-    p.census_lens_step = 0.65;
-    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    auto p = smallParams<PriorConfig>();
+    f6d::stereo::CensusParams c;
+    c.lens_step = 0.65;
+    p.matcher.cost =
+        f6d::stereo::DisparityPriorCost<f6d::stereo::CensusCost>(f6d::stereo::CensusCost(c));
+    f6d::StereoPipeline<PriorConfig> pipe(f.rig, p);
     CHECK(run(pipe) == 0);
   }
   // The counter does count.
@@ -701,28 +784,29 @@ TEST_CASE("viz/draw: rectified pair picture (stacked, masks tinted, epipolar lin
                   f6d::InvalidArgument);
 }
 
-TEST_CASE("ground_shear: the road's field from the rig, used by the census SGM; refused by ZSSD") {
+TEST_CASE("road shear: the road's field from the rig, used by the sheared census SGM") {
   const Fixture& f = fixture();
-  auto p = smallParams<SgmConfig>();
-  p.ground_shear = true;
+  auto p = smallParams<ShearConfig>();
   const int saved = f6d::numThreads();
   f6d::StereoFrameResult r[2], plain;
   for (int t : {1, 2}) {
     f6d::setNumThreads(t);
-    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    f6d::StereoPipeline<ShearConfig> pipe(f.rig, p);
     pipe.process(f.frame.left, f.frame.right, r[t - 1]);
     if (t == 1) {
-      // The field is groundDisparity of the pipeline's own geometry.
+      // The field is groundDisparity of the pipeline's own geometry; the plain range is searched.
+      const auto& ground = pipe.matcher().ground();
       f6d::GroundDisparity expected;
       f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), f6d::GroundPlane(),
-                           p.ground_max_range, expected);
-      REQUIRE(pipe.ground().gy.size() == pipe.size());
+                           p.matcher.road.max_range, expected);
+      REQUIRE(ground.gy.size() == pipe.size());
+      CHECK(pipe.matcher().searchRange() == pipe.disparityRange());
+      CHECK(pipe.matcher().groundWarp().empty());
       long road = 0, differ = 0;
       for (int y = 0; y < pipe.size().height; ++y)
         for (int x = 0; x < pipe.size().width; ++x) {
-          road += std::isfinite(pipe.ground().disparity(x, y));
-          differ += pipe.ground().gy(x, y) != expected.gy(x, y) ||
-                    pipe.ground().gx(x, y) != expected.gx(x, y);
+          road += std::isfinite(ground.disparity(x, y));
+          differ += ground.gy(x, y) != expected.gy(x, y) || ground.gx(x, y) != expected.gx(x, y);
         }
       CHECK(road > long(pipe.size().width) * pipe.size().height / 4);  // the lower part: road
       CHECK(differ == 0);
@@ -739,26 +823,29 @@ TEST_CASE("ground_shear: the road's field from the rig, used by the census SGM; 
     }
   CHECK(differ_threads == 0);
   CHECK(differ_plain > 0);  // the sheared windows are in use
-  auto pz = smallParams<ZssdConfig>();
-  pz.ground_shear = true;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<ZssdConfig>(f.rig, pz),
-                    Catch::Contains("ground_shear needs SGM with a census cost"));
+  // Only a matcher with a per-column search and a cost can be road aligned (static_assert).
+  STATIC_REQUIRE(!f6d::kRoadAlignable<f6d::stereo::HierarchicalZssd>);
+  // A ShearedCensusCost without a field is the census.
+  f6d::stereo::ShearedCensusCost none;
+  CHECK(!none.sheared());
 }
 
 namespace {
-/// The ground_warp checks of one configuration (see the test case below).
+/// The road-warp checks of one configuration (see the test case below).
 template <class Config>
 void checkGroundWarp(const Fixture& f, const typename f6d::StereoPipeline<Config>::Params& p,
                      f6d::StereoFrameResult& out, bool expect_in_cost) {
+  using Road = typename Config::DenseStereo;
   f6d::StereoPipeline<Config> pipe(f.rig, p);
   pipe.process(f.frame.left, f.frame.right, out);
-  CHECK(pipe.groundWarpInCost() == expect_in_cost);
+  const Road& road_matcher = pipe.matcher();
+  CHECK(Road::kShiftInCost == expect_in_cost);
   const int W = pipe.size().width, H = pipe.size().height;
   // g = round(road disparity of the rig), 0 where there is no road.
   f6d::GroundDisparity expected;
   f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), f6d::GroundPlane(),
-                       p.ground_max_range, expected);
-  const auto g = pipe.groundWarp();
+                       p.matcher.road.max_range, expected);
+  const auto g = road_matcher.groundWarp();
   REQUIRE(g.width() == W);
   REQUIRE(g.height() == H);
   long road = 0, bad_g = 0, bad_w = 0;
@@ -770,32 +857,34 @@ void checkGroundWarp(const Fixture& f, const typename f6d::StereoPipeline<Config
       bad_g += g(x, y) != ge;
       if (!expect_in_cost) {
         const int src = std::clamp(x - int(g(x, y)), 0, W - 1);
-        bad_w += pipe.warpedRight()(x, y) != out.right(src, y);
+        bad_w += road_matcher.warpedRight()(x, y) != out.right(src, y);
       }
     }
   CHECK(road > long(W) * H / 5);
   CHECK(bad_g == 0);
   CHECK(bad_w == 0);
-  if (expect_in_cost) CHECK(pipe.warpedRight().empty());
-  // The residual range: margin disparities below the plain range.
+  if (expect_in_cost) CHECK(road_matcher.warpedRight().empty());
+  // The residual range: margin disparities below the plain range (the pipeline's).
   const auto plain_range = f6d::stereo::rangeFromMinDistance(
       pipe.geometry(), W, p.range.min_distance, 0, p.range.margin, p.range.max_disparities);
+  const auto& residual = road_matcher.searchRange();
   for (int x = 0; x < W; ++x) {
-    REQUIRE(pipe.disparityRange().dmin(x) == plain_range.dmin(x) - p.ground_warp_margin);
-    REQUIRE(pipe.disparityRange().dmax(x) == plain_range.dmax(x));
+    REQUIRE(pipe.disparityRange().dmin(x) == plain_range.dmin(x));
+    REQUIRE(residual.dmin(x) == plain_range.dmin(x) - p.matcher.road.margin);
+    REQUIRE(residual.dmax(x) == plain_range.dmax(x));
   }
   // The same matcher, by hand, on (left, warped right) or with the cost's column shift, gives
   // the residual r; the pipeline's disparity is r + g(x - round(r)) (at least the plain
   // range's dmin) wherever it kept one.
-  auto matcher = f6d::DenseStereoTraits<typename Config::DenseStereo>::make(p.matcher);
+  auto matcher = f6d::DenseStereoTraits<typename Road::InnerMatcher>::make(p.matcher);
   f6d::stereo::DisparityImage res;
-  if constexpr (f6d::detail::HasRightColumnShift<typename Config::DenseStereo>::value) {
+  if constexpr (Road::kShiftInCost) {
     REQUIRE(expect_in_cost);
     matcher.cost().setRightColumnShift(g);
-    matcher.compute(out.left, out.right, pipe.disparityRange(), res);
+    matcher.compute(out.left, out.right, residual, res);
   } else {
     REQUIRE(!expect_in_cost);
-    matcher.compute(out.left, pipe.warpedRight(), pipe.disparityRange(), res);
+    matcher.compute(out.left, road_matcher.warpedRight(), residual, res);
   }
   long kept = 0, wrong = 0;
   for (int y = 0; y < H; ++y)
@@ -828,74 +917,65 @@ void checkGroundWarp(const Fixture& f, const typename f6d::StereoPipeline<Config
   CHECK_THROWS_WITH(pipe.match(small, small, again), Catch::Contains("StereoPipeline::match"));
 }
 
-struct MiConfig {
-  using Camera = f6d::Equidistant<double>;
-  using Virtual = f6d::Cylindrical<double>;
-  using DenseStereo = f6d::stereo::SemiGlobalMatcher<f6d::stereo::MutualInformationCost, 8>;
-};
 }  // namespace
 
-TEST_CASE("ground_warp: matched relative to the road, the road's disparity added back") {
+TEST_CASE("road warp: matched relative to the road, the road's disparity added back") {
   const Fixture& f = fixture();
-  auto p = smallParams<SgmConfig>();
-  p.ground_warp = true;
+  auto p = smallParams<WarpConfig>();
   const int saved = f6d::numThreads();
   f6d::StereoFrameResult r[2];
   for (int t : {1, 2}) {
     f6d::setNumThreads(t);
-    checkGroundWarp<SgmConfig>(f, p, r[t - 1], true);  // census: descriptors shifted
+    checkGroundWarp<WarpConfig>(f, p, r[t - 1], true);  // census: descriptors shifted
   }
   {
     // A cost without the shift (mutual information): the right image is warped.
-    auto pm = smallParams<MiConfig>();
-    pm.ground_warp = true;
+    auto pm = smallParams<MiWarpConfig>();
     f6d::StereoFrameResult rm;
-    checkGroundWarp<MiConfig>(f, pm, rm, false);
+    checkGroundWarp<MiWarpConfig>(f, pm, rm, false);
   }
   f6d::setNumThreads(saved);
   CHECK(countDiffering(r[0].disparity, r[1].disparity) == 0);
-  // Refused: ZSSD (no per-column search), together with ground_shear, a bad margin.
-  auto pz = smallParams<ZssdConfig>();
-  pz.ground_warp = true;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<ZssdConfig>(f.rig, pz),
-                    Catch::Contains("ground_warp needs SGM"));
-  auto both = p;
-  both.ground_shear = true;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, both),
-                    Catch::Contains("ground_warp and ground_shear cannot be combined"));
+  // ZSSD (no per-column search) and warp with shear are types that do not exist (see the
+  // configuration test); refused at run time: a bad margin, and a road matcher used unprepared.
   auto bad = p;
-  bad.ground_warp_margin = -1;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, bad),
-                    Catch::Contains("ground_warp_margin must be in [0, 64]"));
+  bad.matcher.road.margin = -1;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<WarpConfig>(f.rig, bad),
+                    Catch::Contains("margin must be in [0, 64]"));
+  WarpConfig::DenseStereo unprepared;
+  f6d::stereo::DisparityImage d;
+  CHECK_THROWS_WITH(unprepared.compute(f.frame.left, f.frame.right, d),
+                    Catch::Contains("call prepare() first"));
 }
 
-TEST_CASE("ground_prior: the road plane fitted per frame, its disparity favoured in pass 2") {
+TEST_CASE("road prior: the road plane fitted per frame, its disparity favoured in pass 2") {
   const Fixture& f = fixture();
-  auto p = smallParams<SgmConfig>();
-  p.ground_warp = true;
-  p.ground_prior = 4;
-  p.ground_fit_tolerance = 3.0;  // px at this quarter resolution (8 at full size)
+  auto p = smallParams<PriorConfig>();
+  auto& road = p.matcher.road;
+  road.prior_weight = 4;
+  road.fit_tolerance = 3.0;  // px at this quarter resolution (8 at full size)
   // The assumed road pitched by 1.5 degrees and 10 cm too high: the fit to the first pass comes
   // close to the renderer's road (the vehicle frame's y = 0).
   const double a = 1.5 * 3.14159265358979323846 / 180.0;
-  p.ground.normal = Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
-  p.ground.offset = 0.10;
+  road.plane.normal = Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
+  road.plane.offset = 0.10;
   const int saved = f6d::numThreads();
   f6d::StereoFrameResult r[2];
   for (int t : {1, 2}) {
     f6d::setNumThreads(t);
-    f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+    f6d::StereoPipeline<PriorConfig> pipe(f.rig, p);
     pipe.process(f.frame.left, f.frame.right, r[t - 1]);
-    REQUIRE(pipe.roadPlaneFitted());
-    const f6d::GroundPlane& g = pipe.roadPlane();
+    const auto& road_matcher = pipe.matcher();
+    REQUIRE(road_matcher.roadPlaneFitted());
+    const f6d::GroundPlane& g = road_matcher.roadPlane();
     // The road's disparity of the fitted, the assumed and the true plane, compared over the
     // true road's pixels.
     f6d::GroundDisparity truth, assumed, fit_field;
     f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), f6d::GroundPlane(),
-                         p.ground_max_range, truth);
-    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), p.ground,
-                         p.ground_max_range, assumed);
-    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), g, p.ground_max_range,
+                         road.max_range, truth);
+    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), road.plane,
+                         road.max_range, assumed);
+    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), g, road.max_range,
                          fit_field);
     double se_fit = 0, se_assumed = 0;
     long n = 0;
@@ -921,7 +1001,7 @@ TEST_CASE("ground_prior: the road plane fitted per frame, its disparity favoured
     // The warp is the fitted road's rounded disparity.
     const int W = pipe.size().width, H = pipe.size().height;
     f6d::GroundDisparity fitted;
-    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), g, p.ground_max_range,
+    f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), g, road.max_range,
                          fitted);
     long bad_g = 0;
     f6d::Image<float> centre(W, H);
@@ -929,7 +1009,7 @@ TEST_CASE("ground_prior: the road plane fitted per frame, its disparity favoured
       for (int x = 0; x < W; ++x) {
         const float e = fitted.disparity(x, y);
         const int ge = std::isfinite(e) ? int(std::lround(e)) : 0;
-        bad_g += pipe.groundWarp()(x, y) != ge;
+        bad_g += road_matcher.groundWarp()(x, y) != ge;
         centre(x, y) =
             std::isfinite(e) && ge > 0 ? e - float(ge) : std::numeric_limits<float>::quiet_NaN();
       }
@@ -938,11 +1018,11 @@ TEST_CASE("ground_prior: the road plane fitted per frame, its disparity favoured
     // r -> r + g(x - round r) (at least the plain range's dmin), equals match().
     f6d::stereo::DisparityImage again;
     pipe.match(r[t - 1].left, r[t - 1].right, again);
-    auto matcher = f6d::DenseStereoTraits<SgmConfig::DenseStereo>::make(p.matcher);
-    matcher.cost().setRightColumnShift(pipe.groundWarp());
-    matcher.cost().setDisparityPrior(centre.view(), p.ground_prior);
+    auto matcher = f6d::DenseStereoTraits<PriorConfig::DenseStereo::InnerMatcher>::make(p.matcher);
+    matcher.cost().setRightColumnShift(road_matcher.groundWarp());
+    matcher.cost().setFavouredDisparity(centre.view(), road.prior_weight);
     f6d::stereo::DisparityImage res;
-    matcher.compute(r[t - 1].left, r[t - 1].right, pipe.disparityRange(), res);
+    matcher.compute(r[t - 1].left, r[t - 1].right, road_matcher.searchRange(), res);
     long kept = 0, wrong = 0, masked_differ = 0;
     for (int y = 0; y < H; ++y)
       for (int x = 0; x < W; ++x) {
@@ -951,8 +1031,8 @@ TEST_CASE("ground_prior: the road plane fitted per frame, its disparity favoured
         if (rr != f6d::stereo::kInvalidDisparity) {
           const int ri = int(std::floor((rr + 8) / 16.0));
           const int xw = std::clamp(x - ri, 0, W - 1);
-          expected = std::max(rr + 16 * pipe.groundWarp()(xw, y),
-                              16 * (pipe.disparityRange().dmin(x) + p.ground_warp_margin));
+          expected = std::max(rr + 16 * road_matcher.groundWarp()(xw, y),
+                              16 * pipe.disparityRange().dmin(x));
         }
         kept += expected != f6d::stereo::kInvalidDisparity;
         wrong += again.raw(x, y) != expected;
@@ -965,33 +1045,28 @@ TEST_CASE("ground_prior: the road plane fitted per frame, its disparity favoured
   }
   f6d::setNumThreads(saved);
   CHECK(countDiffering(r[0].disparity, r[1].disparity) == 0);
-  // Refused: without ground_warp, a negative weight, a bad tolerance, costs without a prior.
-  auto no_warp = p;
-  no_warp.ground_warp = false;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, no_warp),
-                    Catch::Contains("ground_prior needs ground_warp"));
+  // A prior without the warp and a prior on a cost that cannot shift (mutual information) are
+  // types that do not exist (see the configuration test). Refused at run time: a weight below 1
+  // or above the cost's maxCost(), a bad tolerance.
   auto neg = p;
-  neg.ground_prior = -2;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, neg),
-                    Catch::Contains("ground_prior must be >= 0"));
+  neg.matcher.road.prior_weight = -2;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<PriorConfig>(f.rig, neg),
+                    Catch::Contains("prior_weight must be >= 1"));
   auto tol = p;
-  tol.ground_fit_tolerance = 0.0;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, tol),
-                    Catch::Contains("ground_fit_tolerance"));
+  tol.matcher.road.fit_tolerance = 0.0;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<PriorConfig>(f.rig, tol), Catch::Contains("fit_tolerance"));
   auto big = p;
-  big.ground_prior = 1000;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, big), Catch::Contains("lambda"));
-  auto pm = smallParams<MiConfig>();
-  pm.ground_warp = true;
-  pm.ground_prior = 4;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<MiConfig>(f.rig, pm),
-                    Catch::Contains("ground_prior needs SGM with a census cost"));
+  big.matcher.road.prior_weight = 1000;
+  CHECK_THROWS_WITH(f6d::StereoPipeline<PriorConfig>(f.rig, big),
+                    Catch::Contains("weight must be in [0, "));
 }
 
-TEST_CASE("census_lens_step: census rows spaced by the lens's resolution, per column") {
+TEST_CASE("census lens_step: census rows spaced by the lens's resolution, per column") {
   const Fixture& f = fixture();
   auto p = smallParams<SgmConfig>();
-  p.census_lens_step = 0.65;
+  f6d::stereo::CensusParams c;
+  c.lens_step = 0.65;
+  p.matcher.cost = f6d::stereo::CensusCost(c);
   f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
   const auto& cost = pipe.matcher().cost();
   REQUIRE(cost.columnSteps());
@@ -1025,12 +1100,19 @@ TEST_CASE("census_lens_step: census rows spaced by the lens's resolution, per co
   for (int y = 0; y < out.disparity.height(); ++y)
     for (int x = 0; x < out.disparity.width(); ++x) matched += out.disparity.valid(x, y);
   CHECK(matched > long(W) * pipe.size().height / 2);
-  auto bad = p;
-  bad.census_lens_step = 20.0;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<SgmConfig>(f.rig, bad),
-                    Catch::Contains("census_lens_step must be in (0, 16]"));
-  auto pz = smallParams<ZssdConfig>();
-  pz.census_lens_step = 0.65;
-  CHECK_THROWS_WITH(f6d::StereoPipeline<ZssdConfig>(f.rig, pz),
-                    Catch::Contains("census_lens_step needs SGM with a census cost"));
+  // The same through the road prior's cost wrapper (it forwards setLensResolution).
+  auto pp = smallParams<PriorConfig>();
+  pp.matcher.cost =
+      f6d::stereo::DisparityPriorCost<f6d::stereo::CensusCost>(f6d::stereo::CensusCost(c));
+  const f6d::StereoPipeline<PriorConfig> road(f.rig, pp);
+  CHECK(road.matcher().matcher().cost().base().columnStepsLeft() == cost.columnStepsLeft());
+  CHECK(road.matcher().matcher().cost().base().columnStepsRight() == cost.columnStepsRight());
+  // Without lens_step: no column steps. Refused: a step outside [0, 16]; a cost without
+  // census rows (ZSSD, mutual information) has no lens_step (configuration test).
+  const f6d::StereoPipeline<SgmConfig> plain_pipe(f.rig, smallParams<SgmConfig>());
+  CHECK(!plain_pipe.matcher().cost().columnSteps());
+  c.lens_step = 20.0;
+  CHECK_THROWS_WITH(f6d::stereo::CensusCost(c), Catch::Contains("lens_step must be in [0, 16]"));
+  c.lens_step = -1.0;
+  CHECK_THROWS_AS(f6d::stereo::CensusCost(c), f6d::InvalidArgument);
 }

@@ -25,6 +25,7 @@ using Eigen::Vector3d;
 using f6d::RectificationMap;
 using f6d::RectificationOptions;
 using f6d::StereoSide;
+using f6d::test::throughTable;
 using Fisheye = f6d::Equidistant<double>;
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
@@ -61,33 +62,6 @@ std::vector<Vector3d> randomPoints(int n, double az_deg, double vfov_deg, std::m
     pts.push_back(r * d.normalized());
   }
   return pts;
-}
-
-/// Position (u, v) in the rectified image whose table entry (bilinearly interpolated between
-/// the four surrounding pixels' fixed-point source positions) is uv_src: the rectified position
-/// of a source pixel "as seen through the table". Newton from the exact position.
-template <class Map>
-bool throughTable(const Map& m, StereoSide s, const Vector2d& uv_src, Vector2d& uv) {
-  if (!m.rectifiedPoint(s, uv_src, uv)) return false;
-  const f6d::RemapTable& t = m.table(s);
-  for (int it = 0; it < 8; ++it) {
-    const int x0 = static_cast<int>(std::floor(uv.x())), y0 = static_cast<int>(std::floor(uv.y()));
-    if (x0 < 0 || y0 < 0 || x0 + 1 >= t.size().width || y0 + 1 >= t.size().height) return false;
-    Vector2d q[4];
-    for (int k = 0; k < 4; ++k) {
-      if (!t.sourcePoint(x0 + (k & 1), y0 + (k >> 1), q[k].x(), q[k].y())) return false;
-    }
-    const double ax = uv.x() - x0, ay = uv.y() - y0;
-    const Vector2d f =
-        (1 - ay) * ((1 - ax) * q[0] + ax * q[1]) + ay * ((1 - ax) * q[2] + ax * q[3]);
-    Eigen::Matrix2d J;
-    J.col(0) = (1 - ay) * (q[1] - q[0]) + ay * (q[3] - q[2]);
-    J.col(1) = (1 - ax) * (q[2] - q[0]) + ax * (q[3] - q[1]);
-    const Vector2d step = J.inverse() * (f - uv_src);
-    uv -= step;
-    if (step.norm() < 1e-9) break;
-  }
-  return uv.allFinite();
 }
 
 /// Angle of a camera-frame ray off the optical axis.

@@ -1,6 +1,6 @@
 // Tests of f6d/rectify/remap.hpp: the fixed-point table, the scalar reference against the exact
-// bilinear formula, every compiled SIMD kernel bit-exact against the scalar reference, thread
-// independence and argument checks.
+// bilinear formula, every instruction set this build and CPU can run (chosen at run time)
+// bit-exact against the scalar reference, thread independence and argument checks.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -11,7 +11,9 @@
 
 #include <catch2/catch.hpp>
 
+#include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/core/simd.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/rectify/remap.hpp"
 #include "test_support.hpp"
@@ -19,6 +21,7 @@
 namespace {
 
 using f6d::Image;
+using f6d::Isa;
 using f6d::RemapKernel;
 using f6d::RemapTable;
 using f6d::Size;
@@ -151,7 +154,7 @@ TEST_CASE("scalar remap is the correctly rounded bilinear value at the quantised
   const Image<std::uint8_t> src = randomImage(src_size.width, src_size.height, rng);
   const RemapTable t = randomTable(Size{61, 29}, src_size, rng);
   Image<std::uint8_t> out(61, 29);
-  f6d::remap(t, src, out, 77, RemapKernel::kScalar);
+  f6d::remap(t, src, out, 77, Isa::Scalar);
   int checked = 0;
   for (int y = 0; y < 29; ++y) {
     for (int x = 0; x < 61; ++x) {
@@ -210,22 +213,62 @@ TEST_CASE("remap error against the float bilinear at the unquantised position is
   CHECK(worst <= 2.5);
 }
 
-TEST_CASE("every compiled remap kernel is bit-exact with the scalar reference") {
-  const auto kernels = f6d::availableRemapKernels();
+namespace {
+
+/// The usable instruction sets as a string, for INFO.
+std::string isaNames() {
   std::string names;
-  for (auto k : kernels) names += std::string(f6d::remapKernelName(k)) + " ";
-  INFO("kernels compiled: " << names << "(best: " << f6d::remapKernelName(f6d::bestRemapKernel())
-                            << ")");
-  REQUIRE(kernels.front() == RemapKernel::kScalar);
-#if defined(__SSE2__)
-  CHECK(f6d::remapKernelAvailable(RemapKernel::kSse2));
+  for (Isa i : f6d::usableIsas()) names += std::string(f6d::isaName(i)) + " ";
+  return names + "(best: " + f6d::isaName(f6d::bestIsa()) + ")";
+}
+
+/// Number of pixels where a and b differ.
+long countDiffering(const Image<std::uint8_t>& a, const Image<std::uint8_t>& b) {
+  long diff = 0;
+  for (int y = 0; y < a.height(); ++y)
+    for (int x = 0; x < a.width(); ++x) diff += a(x, y) != b(x, y);
+  return diff;
+}
+
+}  // namespace
+
+TEST_CASE("the remap instruction sets are chosen at run time for the CPU") {
+  INFO("usable: " << isaNames());
+  const std::vector<Isa> isas = f6d::usableIsas();
+  REQUIRE(isas.front() == Isa::Scalar);
+  for (Isa i : f6d::kAllIsas) {
+    const bool listed = std::find(isas.begin(), isas.end(), i) != isas.end();
+    CHECK(listed == f6d::isaUsable(i));
+    CHECK(f6d::remapKernelAvailable(f6d::remapKernelOf(i)) == f6d::isaUsable(i));
+  }
+#if F6D_X86_64 && (defined(__GNUC__) || defined(__clang__))
+  // Every kernel is compiled in, whatever -march says; the CPU decides which ones run.
+  CHECK(f6d::isaCompiled(Isa::Sse2));
+  CHECK(f6d::isaCompiled(Isa::Avx2));
+  CHECK(f6d::isaCompiled(Isa::Avx512));
+  CHECK(f6d::isaUsable(Isa::Sse2));
+  CHECK(f6d::isaUsable(Isa::Avx2) == f6d::cpuSupportsIsa(Isa::Avx2));
+  CHECK(f6d::isaUsable(Isa::Avx512) == f6d::cpuSupportsIsa(Isa::Avx512));
 #endif
-#if defined(__AVX2__)
-  CHECK(f6d::remapKernelAvailable(RemapKernel::kAvx2));
-#endif
-#if defined(__AVX512BW__)
-  CHECK(f6d::remapKernelAvailable(RemapKernel::kAvx512));
-#endif
+  CHECK(f6d::isaUsable(f6d::bestIsa()));
+  CHECK(f6d::bestRemapKernel() == f6d::remapKernelOf(f6d::bestIsa()));
+  const auto kernels = f6d::availableRemapKernels();
+  REQUIRE(kernels.size() == isas.size());
+  for (std::size_t k = 0; k < isas.size(); ++k) CHECK(f6d::remapKernelIsa(kernels[k]) == isas[k]);
+  // A table uses bestIsa() unless told otherwise.
+  RemapTable t(Size{4, 4}, Size{8, 8});
+  CHECK(t.isa() == f6d::bestIsa());
+  CHECK(RemapTable().isa() == f6d::bestIsa());
+  for (Isa i : isas) {
+    t.setIsa(i);
+    CHECK(t.isa() == i);
+    CHECK(RemapTable(Size{4, 4}, Size{8, 8}, i).isa() == i);
+  }
+}
+
+TEST_CASE("every usable remap Isa is bit-exact with the scalar reference") {
+  const std::vector<Isa> isas = f6d::usableIsas();
+  INFO("usable: " << isaNames());
   std::mt19937 rng(2024);
   // Widths around the vector sizes (8, 16, 32) and segment size (128), strides with padding.
   const std::vector<int> widths{1, 2, 7, 8, 9, 15, 16, 17, 31, 32, 33, 63, 127, 128, 129, 300};
@@ -236,24 +279,32 @@ TEST_CASE("every compiled remap kernel is bit-exact with the scalar reference") 
       Image<std::uint8_t> src_img = randomImage(src_size.width, src_size.height, rng, pad);
       const f6d::ImageView<const std::uint8_t> src =
           src_img.view().roi(0, 0, src_size.width, src_size.height);
-      const RemapTable t = randomTable(Size{w, 5}, src_size, rng);
+      RemapTable t = randomTable(Size{w, 5}, src_size, rng);
       const std::uint8_t fill = static_cast<std::uint8_t>(rng() & 255);
       Image<std::uint8_t> ref(w, 5), out(w, 5);
-      f6d::remap(t, src, ref, fill, RemapKernel::kScalar);
-      for (auto k : kernels) {
+      f6d::remap(t, src, ref, fill, Isa::Scalar);
+      for (Isa i : isas) {
+        INFO("isa " << f6d::isaName(i) << " width " << w << " pad " << pad);
         out.fill(0x5a);
-        f6d::remap(t, src, out, fill, k);
-        INFO("kernel " << f6d::remapKernelName(k) << " width " << w << " pad " << pad);
+        f6d::remap(t, src, out, fill, i);
         for (int y = 0; y < 5; ++y)
           for (int x = 0; x < w; ++x) REQUIRE(out(x, y) == ref(x, y));
+        // the same through the table's setting and the kernel name
+        t.setIsa(i);
+        out.fill(0xa5);
+        f6d::remap(t, src, out, fill);
+        CHECK(countDiffering(out, ref) == 0);
+        out.fill(0xa5);
+        f6d::remap(t, src, out, fill, f6d::remapKernelOf(i));
+        CHECK(countDiffering(out, ref) == 0);
         ++cases;
       }
     }
   }
-  CHECK(cases == static_cast<int>(widths.size() * 3 * kernels.size()));
+  CHECK(cases == static_cast<int>(widths.size() * 3 * isas.size()));
 }
 
-TEST_CASE("remap kernels agree on a large smooth map (1628x400 from 1628x1236)") {
+TEST_CASE("every usable remap Isa is bit-exact on a large smooth map (1628x400 from 1628x1236)") {
   std::mt19937 rng(3);
   const Size src_size{1628, 1236};
   Image<std::uint8_t> src = randomImage(src_size.width, src_size.height, rng);
@@ -268,45 +319,40 @@ TEST_CASE("remap kernels agree on a large smooth map (1628x400 from 1628x1236)")
     }
   CHECK(t.validCount() < std::size_t(1628) * 400);
   Image<std::uint8_t> ref(1628, 400), out(1628, 400);
-  f6d::remap(t, src, ref, 0, RemapKernel::kScalar);
-  for (auto k : f6d::availableRemapKernels()) {
-    f6d::remap(t, src, out, 0, k);
-    long diff = 0;
-    for (int y = 0; y < 400; ++y)
-      for (int x = 0; x < 1628; ++x) diff += out(x, y) != ref(x, y);
-    INFO("kernel " << f6d::remapKernelName(k));
-    CHECK(diff == 0);
+  f6d::remap(t, src, ref, 0, Isa::Scalar);
+  for (Isa i : f6d::usableIsas()) {
+    out.fill(1);
+    f6d::remap(t, src, out, 0, i);
+    INFO("isa " << f6d::isaName(i));
+    CHECK(countDiffering(out, ref) == 0);
   }
 }
 
-TEST_CASE("remap output does not depend on the thread count") {
+TEST_CASE("remap output is bit-exact for 1, 2, 3 and 7 threads with every usable Isa") {
   ThreadGuard guard;
   std::mt19937 rng(9);
   const Size src_size{300, 200};
   const Image<std::uint8_t> src = randomImage(src_size.width, src_size.height, rng);
-  // 1000 x 600 output: enough pixels for up to 9 threads (one per 64 Ki pixels).
-  const RemapTable t = randomTable(Size{1000, 600}, src_size, rng);
-  for (auto k : f6d::availableRemapKernels()) {
-    f6d::setNumThreads(1);
-    Image<std::uint8_t> ref(1000, 600);
-    f6d::remap(t, src, ref, 9, k);
-    for (int threads : {2, 3, 8}) {
+  // 1000 x 603 output: enough pixels for 7 threads (one per 64 Ki pixels), a partial last block.
+  const RemapTable t = randomTable(Size{1000, 603}, src_size, rng);
+  f6d::setNumThreads(1);
+  Image<std::uint8_t> ref(1000, 603);
+  f6d::remap(t, src, ref, 9, Isa::Scalar);
+  for (Isa i : f6d::usableIsas()) {
+    for (int threads : {1, 2, 3, 7}) {
       // repeated: the block schedule differs from call to call
       for (int rep = 0; rep < 3; ++rep) {
         f6d::setNumThreads(threads);
-        Image<std::uint8_t> out(1000, 600, 0);
-        f6d::remap(t, src, out, 9, k);
-        long diff = 0;
-        for (int y = 0; y < 600; ++y)
-          for (int x = 0; x < 1000; ++x) diff += out(x, y) != ref(x, y);
-        INFO("kernel " << f6d::remapKernelName(k) << " threads " << threads);
-        CHECK(diff == 0);
+        Image<std::uint8_t> out(1000, 603, 0);
+        f6d::remap(t, src, out, 9, i);
+        INFO("isa " << f6d::isaName(i) << " threads " << threads);
+        CHECK(countDiffering(out, ref) == 0);
       }
     }
   }
 }
 
-TEST_CASE("remap falls back to the scalar kernel for strides beyond 16 bits") {
+TEST_CASE("remap falls back to the scalar kernel for strides beyond 16 bits, bit-exact") {
   std::mt19937 rng(4);
   const Size src_size{40, 3};
   Image<std::uint8_t> big = randomImage(40000, 3, rng);
@@ -314,10 +360,13 @@ TEST_CASE("remap falls back to the scalar kernel for strides beyond 16 bits") {
   REQUIRE(src.stride() > 32767);
   const RemapTable t = randomTable(Size{50, 4}, src_size, rng);
   Image<std::uint8_t> ref(50, 4), out(50, 4);
-  f6d::remap(t, src, ref, 1, RemapKernel::kScalar);
-  f6d::remap(t, src, out, 1, f6d::bestRemapKernel());
-  for (int y = 0; y < 4; ++y)
-    for (int x = 0; x < 50; ++x) REQUIRE(out(x, y) == ref(x, y));
+  f6d::remap(t, src, ref, 1, Isa::Scalar);
+  for (Isa i : f6d::usableIsas()) {
+    INFO("isa " << f6d::isaName(i));
+    out.fill(0);
+    f6d::remap(t, src, out, 1, i);
+    CHECK(countDiffering(out, ref) == 0);
+  }
 }
 
 TEST_CASE("RemapTable::fromMaps takes float maps like cv::remap") {
@@ -346,17 +395,31 @@ TEST_CASE("RemapTable::fromMaps takes float maps like cv::remap") {
   CHECK(out(1, 1) == 230);  // last column and row exactly
 }
 
-TEST_CASE("remap rejects mismatched images, overlap and unavailable kernels") {
+TEST_CASE("remap rejects mismatched images, overlap and unknown or unusable instruction sets") {
   using Catch::Matchers::Contains;
   std::mt19937 rng(1);
-  const RemapTable t = randomTable(Size{10, 10}, Size{20, 20}, rng);
+  RemapTable t = randomTable(Size{10, 10}, Size{20, 20}, rng);
   Image<std::uint8_t> src(20, 20, 0), dst(10, 10), wrong_src(21, 20, 0), wrong_dst(10, 11);
   CHECK_THROWS_WITH(f6d::remap(t, wrong_src, dst), Contains("source image is 21x20"));
   CHECK_THROWS_WITH(f6d::remap(t, src, wrong_dst), Contains("output image is 10x11"));
   CHECK_THROWS_WITH(f6d::remap(RemapTable(), src, dst), Contains("table is empty"));
   CHECK_THROWS_WITH(f6d::remap(t, src, src.view().roi(0, 0, 10, 10)), Contains("overlaps"));
-  for (RemapKernel k : {RemapKernel::kSse2, RemapKernel::kAvx2, RemapKernel::kAvx512}) {
-    if (!f6d::remapKernelAvailable(k))
-      CHECK_THROWS_WITH(f6d::remap(t, src, dst, 0, k), Contains("not compiled"));
+  // Unknown names and values.
+  CHECK_THROWS_AS(f6d::parseIsa("avx1024"), f6d::InvalidArgument);
+  CHECK(f6d::parseIsa("avx2") == Isa::Avx2);
+  const Isa unknown = static_cast<Isa>(17);
+  CHECK_THROWS_AS(f6d::remap(t, src, dst, 0, unknown), f6d::InvalidArgument);
+  CHECK_THROWS_AS(t.setIsa(unknown), f6d::InvalidArgument);
+  CHECK_THROWS_AS(RemapTable(Size{4, 4}, Size{8, 8}, unknown), f6d::InvalidArgument);
+  // Instruction sets this build or CPU cannot run (none on a CPU with AVX-512).
+  const Isa before = t.isa();
+  for (Isa i : f6d::kAllIsas) {
+    if (f6d::isaUsable(i)) continue;
+    INFO("isa " << f6d::isaName(i));
+    CHECK_THROWS_AS(f6d::remap(t, src, dst, 0, i), f6d::InvalidArgument);
+    CHECK_THROWS_AS(f6d::remap(t, src, dst, 0, f6d::remapKernelOf(i)), f6d::InvalidArgument);
+    CHECK_THROWS_AS(t.setIsa(i), f6d::InvalidArgument);
+    CHECK_THROWS_AS(RemapTable(Size{4, 4}, Size{8, 8}, i), f6d::InvalidArgument);
   }
+  CHECK(t.isa() == before);
 }

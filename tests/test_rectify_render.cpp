@@ -25,6 +25,7 @@ namespace {
 using Eigen::Vector2d;
 using Eigen::Vector3d;
 using f6d::StereoSide;
+using f6d::test::throughTable;
 using Fisheye = f6d::Equidistant<double>;
 
 /// Noise-free, linear sensor without vignetting (vignetting depends on the image radius and
@@ -43,29 +44,6 @@ f6d::StereoRig<f6d::Cylindrical<double>> virtualRig(const Map& m) {
   T_lr.translation() = Vector3d(m.baseline(), 0, 0);
   return f6d::StereoRig<f6d::Cylindrical<double>>(m.camera(), m.camera(), m.size(), T_lr,
                                                   m.T_vehicle_rect());
-}
-
-template <class Map>
-bool throughTable(const Map& m, StereoSide s, const Vector2d& uv_src, Vector2d& uv) {
-  if (!m.rectifiedPoint(s, uv_src, uv)) return false;
-  const f6d::RemapTable& t = m.table(s);
-  for (int it = 0; it < 8; ++it) {
-    const int x0 = static_cast<int>(std::floor(uv.x())), y0 = static_cast<int>(std::floor(uv.y()));
-    if (x0 < 0 || y0 < 0 || x0 + 1 >= t.size().width || y0 + 1 >= t.size().height) return false;
-    Vector2d q[4];
-    for (int k = 0; k < 4; ++k)
-      if (!t.sourcePoint(x0 + (k & 1), y0 + (k >> 1), q[k].x(), q[k].y())) return false;
-    const double ax = uv.x() - x0, ay = uv.y() - y0;
-    const Vector2d f =
-        (1 - ay) * ((1 - ax) * q[0] + ax * q[1]) + ay * ((1 - ax) * q[2] + ax * q[3]);
-    Eigen::Matrix2d J;
-    J.col(0) = (1 - ay) * (q[1] - q[0]) + ay * (q[3] - q[2]);
-    J.col(1) = (1 - ax) * (q[2] - q[0]) + ax * (q[3] - q[1]);
-    const Vector2d step = J.inverse() * (f - uv_src);
-    uv -= step;
-    if (step.norm() < 1e-9) break;
-  }
-  return uv.allFinite();
 }
 
 double percentile(std::vector<double> v, double q) {

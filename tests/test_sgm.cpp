@@ -14,6 +14,7 @@
 #include "f6d/camera/rectified_stereo.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/stereo/cost/census.hpp"
+#include "f6d/stereo/cost/census_gradient.hpp"
 #include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/stereo/sgm.hpp"
 #include "test_sgm_scenes.hpp"
@@ -127,11 +128,12 @@ class ScaledCensus {
 static_assert(checkMatchingCost<ScaledCensus>());
 static_assert(checkMatchingCost<CensusCost>());
 
-template <Isa I, int Paths, class Cost = CensusCost>
-void runMatcher(const Image<std::uint8_t>& l, const Image<std::uint8_t>& r,
+template <int Paths, class Cost = CensusCost>
+void runMatcher(Isa isa, const Image<std::uint8_t>& l, const Image<std::uint8_t>& r,
                 const DisparityRange& range, const SgmParams& p, DisparityImage& d,
                 DisparityImage& dr, Cost cost = Cost()) {
-  SemiGlobalMatcher<Cost, Paths, I> sgm(p, cost);
+  SemiGlobalMatcher<Cost, Paths> sgm(p, cost, isa);
+  REQUIRE(sgm.isa() == isa);
   sgm.compute(l, r, range, d);
   dr.resize(d.width(), d.height());
   dr.view().copyFrom(sgm.rightDisparity().view());
@@ -177,28 +179,19 @@ void checkIsasAgree(const SgmParams& p, unsigned seed, Cost cost = Cost()) {
     const int saved = numThreads();
     setNumThreads(2 - variant % 2);
     DisparityImage d0, r0;
-    runMatcher<Isa::Scalar, Paths, Cost>(l, r, range, p, d0, r0, cost);
+    runMatcher<Paths, Cost>(Isa::Scalar, l, r, range, p, d0, r0, cost);
     if (variant < 2) CHECK(d0.countValid() > std::size_t(w * h / 10));
     CHECK(r0.countValid() > 0);
-    auto compare = [&](auto isa_tag) {
-      constexpr Isa I = decltype(isa_tag)::value;
+    // Every instruction set this build and CPU can run (f6d::usableIsas()), bit for bit.
+    for (const Isa isa : usableIsas()) {
+      if (isa == Isa::Scalar) continue;
       setNumThreads(1 + variant);
       DisparityImage d1, r1;
-      runMatcher<I, Paths, Cost>(l, r, range, p, d1, r1, cost);
-      INFO(isaName(I) << " variant " << variant << " threads " << (1 + variant));
+      runMatcher<Paths, Cost>(isa, l, r, range, p, d1, r1, cost);
+      INFO(isaName(isa) << " variant " << variant << " threads " << (1 + variant));
       CHECK(sameDisparity(d0, d1));
       CHECK(sameDisparity(r0, r1));
-    };
-    (void)compare;
-#if F6D_STEREO_HAVE_SSE2
-    compare(std::integral_constant<Isa, Isa::Sse2>());
-#endif
-#if F6D_STEREO_HAVE_AVX2
-    compare(std::integral_constant<Isa, Isa::Avx2>());
-#endif
-#if F6D_STEREO_HAVE_AVX512
-    compare(std::integral_constant<Isa, Isa::Avx512>());
-#endif
+    }
     setNumThreads(saved);
   }
 }
@@ -268,7 +261,7 @@ TEST_CASE("SGM with hole filling: a box in front of a plane", "[sgm]") {
   REQUIRE(occl > 0);
   CHECK(double(occl_invalid) / double(occl) > 0.8);
   // ... and gets the background disparity from the hole filling.
-  p.fill_holes = true;
+  p.post.fill_holes = true;
   sgm.setParams(p);
   sgm.compute(sc.left, sc.right, 0, 40, d);
   CHECK(d.countValid() == std::size_t(d.width()) * std::size_t(d.height()));
@@ -279,7 +272,8 @@ TEST_CASE("SGM with hole filling: a box in front of a plane", "[sgm]") {
   CHECK(double(occl_bg) / double(occl) > 0.9);
 }
 
-TEST_CASE("SGM: every ISA gives the scalar reference's result (uint8 paths)", "[sgm][simd]") {
+TEST_CASE("SGM: every usable ISA is bit-exact with the scalar reference (uint8 paths)",
+          "[sgm][simd]") {
   SgmParams p;
   p.p2_gradient = 20;
   checkIsasAgree<8>(p, 11);
@@ -287,11 +281,12 @@ TEST_CASE("SGM: every ISA gives the scalar reference's result (uint8 paths)", "[
   checkIsasAgree<16>(p, 13);
   p.subpixel = SubpixelMethod::Equiangular;
   p.uniqueness = 0;
-  p.lr_max_diff = -1;
+  p.post.lr_max_diff = -1;
   checkIsasAgree<8>(p, 14);
 }
 
-TEST_CASE("SGM: every ISA gives the scalar reference's result (uint16 paths)", "[sgm][simd]") {
+TEST_CASE("SGM: every usable ISA is bit-exact with the scalar reference (uint16 paths)",
+          "[sgm][simd]") {
   SgmParams p;
   p.p1 = 40;
   p.p2 = 600;
@@ -305,25 +300,79 @@ TEST_CASE("SGM: every ISA gives the scalar reference's result (uint16 paths)", "
   checkIsasAgree<8>(q, 23);
 }
 
-TEST_CASE("SGM output does not depend on the thread count", "[sgm][threads]") {
-  const StereoScene sc = f6d::test::boxScene(301, 97, 4.5, 17.0, 80, 200, 20, 70, 5);
+TEST_CASE("SGM picks its instruction set at run time and refuses unusable ones", "[sgm][simd]") {
+  SemiGlobalMatcher<CensusCost, 8> def;
+  CHECK(def.isa() == bestIsa());
+  CHECK(def.cost().isa() == def.isa());
+  for (const Isa isa : kAllIsas) {
+    INFO(isaName(isa));
+    if (isaUsable(isa)) {
+      SemiGlobalMatcher<CensusGradientCost, 8> m(SgmParams(), CensusGradientCost(), isa);
+      CHECK(m.isa() == isa);
+      CHECK(m.cost().isa() == isa);  // the matcher sets its cost's kernels too
+      m.setIsa(Isa::Scalar);
+      CHECK(m.cost().isa() == Isa::Scalar);
+    } else {
+      CHECK_THROWS_AS((SemiGlobalMatcher<CensusCost, 8>(SgmParams(), CensusCost(), isa)),
+                      InvalidArgument);
+      CHECK_THROWS_AS(CensusCost(CensusParams(), isa), InvalidArgument);
+    }
+  }
+  CHECK_THROWS_AS(parseIsa("avx1024", "test"), InvalidArgument);
+  CHECK(parseIsa("avx2") == Isa::Avx2);
+  CHECK(parseIsa("scalar") == Isa::Scalar);
+}
+
+namespace {
+/// Left and right disparities of one matcher type for each thread count.
+template <class Cost, int Paths>
+void checkThreadCounts(const Image<std::uint8_t>& l, const Image<std::uint8_t>& r,
+                       const DisparityRange& range, const SgmParams& p) {
   const int saved = numThreads();
-  std::vector<DisparityImage> out(3), right(3);
-  SgmParams p;
-  p.fill_holes = true;
-  p.median = true;
-  for (int t = 1; t <= 3; ++t) {
+  DisparityImage d0, r0;
+  bool first = true;
+  for (int t : {1, 2, 3, 4, 7}) {
     setNumThreads(t);
-    SemiGlobalMatcher<CensusCost, 8> sgm(p);
-    sgm.compute(sc.left, sc.right, 0, 32, out[std::size_t(t - 1)]);
-    right[std::size_t(t - 1)] = DisparityImage(sc.left.width(), sc.left.height());
-    right[std::size_t(t - 1)].view().copyFrom(sgm.rightDisparity().view());
+    SemiGlobalMatcher<Cost, Paths> sgm(p);
+    DisparityImage d;
+    sgm.compute(l, r, range, d);
+    INFO(Cost::kName << ", " << Paths << " paths, " << t << " threads");
+    if (first) {
+      d0 = d;
+      r0 = DisparityImage(l.width(), l.height());
+      r0.view().copyFrom(sgm.rightDisparity().view());
+      CHECK(d0.countValid() > std::size_t(l.width() * l.height() / 50));
+      first = false;
+      continue;
+    }
+    CHECK(sameDisparity(d0, d));
+    DisparityImage rr(l.width(), l.height());
+    rr.view().copyFrom(sgm.rightDisparity().view());
+    CHECK(sameDisparity(r0, rr));
   }
   setNumThreads(saved);
-  CHECK(sameDisparity(out[0], out[1]));
-  CHECK(sameDisparity(out[0], out[2]));
-  CHECK(sameDisparity(right[0], right[1]));
-  CHECK(sameDisparity(right[0], right[2]));
+}
+}  // namespace
+
+TEST_CASE("SGM output does not depend on the thread count (1, 2, 3, 4, 7 threads)",
+          "[sgm][threads]") {
+  const StereoScene sc = f6d::test::boxScene(301, 97, 4.5, 17.0, 80, 200, 20, 70, 5);
+  SgmParams p;
+  p.post.fill_holes = true;
+  p.post.median = true;
+  const auto range = DisparityRange::uniform(sc.left.width(), 0, 32);
+  checkThreadCounts<CensusCost, 8>(sc.left, sc.right, range, p);
+  checkThreadCounts<CensusCost, 16>(sc.left, sc.right, range, p);
+  checkThreadCounts<CensusCost, 4>(sc.left, sc.right, range, SgmParams());
+  // uint16 path costs, per-column ranges (empty columns on the left), an odd height.
+  std::mt19937 rng(31);
+  Image<std::uint8_t> l, r;
+  noisyPair(173, 41, rng, l, r);
+  SgmParams q;
+  q.p1 = 40;
+  q.p2 = 600;
+  checkThreadCounts<ScaledCensus, 8>(l, r, randomRange(173, rng), q);
+  checkThreadCounts<MutualInformationCost, 16>(sc.left, sc.right, range, p);
 }
 
 TEST_CASE("SGM respects per-column disparity ranges", "[sgm][range]") {
@@ -337,8 +386,8 @@ TEST_CASE("SGM respects per-column disparity ranges", "[sgm][range]") {
   }
   const auto range = DisparityRange::perColumn(lo, hi);
   SgmParams p;
-  p.speckle_size = 0;
-  p.lr_max_diff = -1;
+  p.post.speckle_size = 0;
+  p.post.lr_max_diff = -1;
   p.uniqueness = 0;
   SemiGlobalMatcher<CensusCost, 8> sgm(p);
   DisparityImage d;
@@ -460,8 +509,8 @@ TEST_CASE("SGM allocates nothing per frame (1 and 2 threads, all post-processing
   const StereoScene sc = f6d::test::boxScene(200, 90, 5.0, 15.0, 60, 140, 20, 70, 4);
   const int saved = numThreads();
   SgmParams p;
-  p.median = true;
-  p.fill_holes = true;
+  p.post.median = true;
+  p.post.fill_holes = true;
   const auto range = DisparityRange::uniform(200, 0, 32);
   for (int threads : {1, 2}) {
     setNumThreads(threads);

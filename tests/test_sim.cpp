@@ -20,17 +20,9 @@
 
 using namespace f6d;
 using namespace f6d::sim;
+using f6d::test::sameImage;
 
 namespace {
-
-template <class T>
-bool sameImage(const Image<T>& a, const Image<T>& b) {
-  if (a.size() != b.size()) return false;
-  for (int y = 0; y < a.height(); ++y)
-    if (std::memcmp(a.row(y), b.row(y), sizeof(T) * static_cast<std::size_t>(a.width())) != 0)
-      return false;
-  return true;
-}
 
 double rms(const std::vector<double>& v) {
   double s = 0.0;

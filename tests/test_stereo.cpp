@@ -6,9 +6,10 @@
 #include <random>
 #include <vector>
 
+#include "f6d/eval/disparity_eval.hpp"
 #include "f6d/stereo/disparity.hpp"
-#include "f6d/stereo/eval.hpp"
 #include "f6d/stereo/postprocess.hpp"
+#include "f6d/viz/disparity.hpp"
 #include "test_support.hpp"
 
 using namespace f6d;
@@ -51,7 +52,7 @@ TEST_CASE("DisparityImage: fixed point, invalid marker, float conversion", "[ste
   CHECK(!e.valid(1, 0));
   CHECK(!e.valid(2, 0));
   Image<Rgb8> c;
-  colorizeDisparity(d, 0.f, 10.f, c);
+  viz::colorizeDisparity(d, 0.f, 10.f, c);
   CHECK(c(1, 0) == Rgb8{0, 90, 0});  // unmatched: dark green
   CHECK(c(0, 0).r == 140);           // 5.5 / 10 * 255 = 140.25
   CHECK(c(2, 0) == Rgb8{0, 0, 0});   // clamped
@@ -91,12 +92,12 @@ TEST_CASE("Speckle removal removes small regions only", "[stereo][post]") {
   removeSpeckles(e, 4, 4, ws);
   CHECK(!e.valid(6, 6));
   CHECK(e.countValid() == 59);
-  // A region across the middle row (the two halves are labelled separately and merged): a
+  // A region across band boundaries (bands of rows are labelled separately and merged): a
   // vertical blob of 4 pixels in rows 3..6 of a 10-row map survives max_size 3, and the
-  // background (split by nothing) survives too; on two threads the same.
+  // background (split by nothing) survives too; on 2, 3 and 7 threads (up to 5 bands) the same.
   std::vector<std::vector<float>> tall(10, std::vector<float>(7, 5.f));
   for (int y = 3; y < 7; ++y) tall[std::size_t(y)][3] = 9.f;
-  for (int threads : {1, 2}) {
+  for (int threads : {1, 2, 3, 7}) {
     stereo::detail::ThreadTeam team;
     DisparityImage t = fromRows(tall);
     removeSpeckles(t, 3, 16, ws, &team, threads);

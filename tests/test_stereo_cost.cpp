@@ -14,7 +14,9 @@
 #include "f6d/core/parallel.hpp"
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/census_gradient.hpp"
+#include "f6d/stereo/cost/disparity_prior.hpp"
 #include "f6d/stereo/cost/mutual_information.hpp"
+#include "f6d/stereo/cost/sheared_census.hpp"
 #include "f6d/stereo/detail/sgm_kernels.hpp"
 #include "f6d/stereo/eval.hpp"
 #include "f6d/stereo/sgm.hpp"
@@ -30,6 +32,8 @@ using namespace f6d::stereo;
 
 static_assert(checkMatchingCost<CensusCost>());
 static_assert(checkMatchingCost<CensusGradientCost>());
+static_assert(checkMatchingCost<ShearedCensusCost>());
+static_assert(checkMatchingCost<DisparityPriorCost<CensusCost>>());
 static_assert(checkMatchingCost<MutualInformationCost>());
 static_assert(kIsHierarchicalCost<MutualInformationCost>);
 static_assert(!kIsHierarchicalCost<CensusCost>);
@@ -101,19 +105,19 @@ void checkCostRowsAgree(Cost& cost, unsigned seed) {
         for (int k = t.vb[std::size_t(x)]; k < t.ve[std::size_t(x)]; ++k)
           REQUIRE(int(a[std::size_t(t.off[std::size_t(x)] + k - t.sb[std::size_t(x)])]) <=
                   cost.maxCost());
-#if F6D_STEREO_HAVE_SSE2
-      std::fill(b.data(), b.data() + t.L.row_size, std::uint8_t(0xA5));
-      cost.template costRowIsa<Isa::Sse2>(y, t.L, b.data());
-      REQUIRE(std::equal(a.data(), a.data() + t.L.row_size, b.data()));
-#endif
-#if F6D_STEREO_HAVE_AVX2
-      cost.template costRowIsa<Isa::Avx2>(y, t.L, b.data());
-      REQUIRE(std::equal(a.data(), a.data() + t.L.row_size, b.data()));
-#endif
-#if F6D_STEREO_HAVE_AVX512
-      cost.template costRowIsa<Isa::Avx512>(y, t.L, b.data());
-      REQUIRE(std::equal(a.data(), a.data() + t.L.row_size, b.data()));
-#endif
+      if (isaUsable(Isa::Sse2)) {
+        std::fill(b.data(), b.data() + t.L.row_size, std::uint8_t(0xA5));
+        cost.template costRowIsa<Isa::Sse2>(y, t.L, b.data());
+        REQUIRE(std::equal(a.data(), a.data() + t.L.row_size, b.data()));
+      }
+      if (isaUsable(Isa::Avx2)) {
+        cost.template costRowIsa<Isa::Avx2>(y, t.L, b.data());
+        REQUIRE(std::equal(a.data(), a.data() + t.L.row_size, b.data()));
+      }
+      if (isaUsable(Isa::Avx512)) {
+        cost.template costRowIsa<Isa::Avx512>(y, t.L, b.data());
+        REQUIRE(std::equal(a.data(), a.data() + t.L.row_size, b.data()));
+      }
     }
   }
 }
@@ -292,13 +296,13 @@ TEST_CASE("Sheared census: integer shears against brute force; a slanted plane m
        << double(plain) / double(n) << ", sheared " << double(sheared) / double(n));
   CHECK(double(sheared) < 0.6 * double(plain));
 
-  // In the matcher (CensusCost::setRightShear; the sheared rows are split over the two
-  // workers): the same disparities with 1 and 2 threads, and the plane found better.
+  // In the matcher (ShearedCensusCost; the sheared rows are split over the two workers): the
+  // same disparities with 1 and 2 threads, and the plane found better.
   const int saved = f6d::numThreads();
   DisparityImage d1, d2, dplain;
   for (int t : {1, 2}) {
     f6d::setNumThreads(t);
-    SemiGlobalMatcher<CensusCost, 8> sgm{SgmParams(), CensusCost{p}};
+    SemiGlobalMatcher<ShearedCensusCost, 8> sgm{SgmParams(), ShearedCensusCost{p}};
     sgm.cost().setRightShear(sgx.view(), sgy.view());
     sgm.compute(left, right, 0, 24, t == 1 ? d1 : d2);
   }
@@ -397,19 +401,44 @@ TEST_CASE("Right column shift: the cost at r is the plain cost at r + g(x - r)",
   cs.mode = CensusMode::CenterSymmetric;
   checkColumnShift(CensusCost(cs), CensusCost(cs), 4);  // 32-bit descriptors
   checkColumnShift(CensusGradientCost(), CensusGradientCost(), 5);
-  // A wrong size and a shift together with a shear are refused.
+  // Through a cost wrapper (CostWrapper forwards it to the base).
+  checkColumnShift(DisparityPriorCost<CensusCost>(), DisparityPriorCost<CensusCost>(), 7);
+  // A wrong size is refused; a shift together with a shear cannot be written: the sheared
+  // census has no column shift.
   std::mt19937 rng(6);
   const auto l = randomImage(40, 8, rng), r = randomImage(40, 8, rng);
   Image<std::int16_t> small(39, 8, std::int16_t(0));
   CensusCost c;
   c.setRightColumnShift(small.view());
   CHECK_THROWS_AS(c.prepare(l, r), InvalidArgument);
-  Image<std::int16_t> g(40, 8, std::int16_t(1));
-  Image<float> gx(40, 8, 0.f), gy(40, 8, 0.1f);
-  CensusCost both;
-  both.setRightColumnShift(g.view());
-  both.setRightShear(gx.view(), gy.view());
-  CHECK_THROWS_AS(both.prepare(l, r), InvalidArgument);
+  STATIC_REQUIRE(!f6d::stereo::detail::HasRightColumnShift<ShearedCensusCost>::value);
+  STATIC_REQUIRE(f6d::stereo::detail::HasRightShear<ShearedCensusCost>::value);
+  // The sheared census: without a field, and with a zero field, the census cost; a field of
+  // the wrong size, half a field and lens steps are refused.
+  for (CensusMode mode : {CensusMode::Full, CensusMode::CenterSymmetric}) {
+    CensusParams p;
+    p.mode = mode;
+    const auto a = randomImage(97, 9, rng), b = randomImage(97, 9, rng);
+    CensusCost census(p);
+    ShearedCensusCost none(p), zero(p);
+    Image<float> z(97, 9, 0.f);
+    zero.setRightShear(z.view(), z.view());
+    CHECK(zero.sheared());
+    census.prepare(a, b);
+    none.prepare(a, b);
+    zero.prepare(a, b);
+    const auto cc = fullCosts(census, 97, 9, 40);
+    CHECK(fullCosts(none, 97, 9, 40) == cc);
+    CHECK(fullCosts(zero, 97, 9, 40) == cc);
+  }
+  Image<float> gx(39, 8, 0.f), gy(39, 8, 0.1f);
+  ShearedCensusCost sc;
+  CHECK_THROWS_AS(sc.setRightShear(gx.view(), {}), InvalidArgument);
+  sc.setRightShear(gx.view(), gy.view());
+  CHECK_THROWS_WITH(sc.prepare(l, r), Catch::Contains("shear field"));
+  CensusParams lens;
+  lens.lens_step = 0.65;
+  CHECK_THROWS_WITH(ShearedCensusCost(lens), Catch::Contains("lens_step must be 0"));
 }
 
 TEST_CASE("Census column steps: each column's descriptors are those of its uniform step",
@@ -487,7 +516,7 @@ TEST_CASE("Census column steps: each column's descriptors are those of its unifo
   CHECK_THROWS_WITH(c.prepare(l, l), Catch::Contains("column steps for width 5"));
 }
 
-TEST_CASE("Census disparity prior: the costs around the prior lowered by the tent, clamped",
+TEST_CASE("Disparity prior: the costs around the favoured disparity lowered by the tent, clamped",
           "[stereo][cost]") {
   std::mt19937 rng(12);
   const int w = 83, h = 6, D = 40;
@@ -499,13 +528,28 @@ TEST_CASE("Census disparity prior: the costs around the prior lowered by the ten
       centre(x, y) = (x + y) % 7 == 0 ? std::numeric_limits<float>::quiet_NaN() : u(rng);
   centre(30, 0) = 10.f;   // integer: all of lambda at 10
   centre(31, 0) = 10.5f;  // half way: lambda / 2 at 10 and 11 (rounded)
-  for (int lambda : {5, 60}) {
+  // Census (the road prior's cost) and, the wrapper being generic, census + gradient.
+  for (int lambda : {5, 60, 7}) {
     INFO("lambda " << lambda);
-    CensusCost plain, prior;
-    prior.setDisparityPrior(centre.view(), lambda);
-    plain.prepare(l, r);
-    prior.prepare(l, r);
-    const auto cp = fullCosts(plain, w, h, D), cq = fullCosts(prior, w, h, D);
+    std::vector<int> cp, cq;
+    if (lambda != 7) {
+      CensusCost plain;
+      DisparityPriorCost<CensusCost> prior;
+      prior.setFavouredDisparity(centre.view(), lambda);
+      CHECK(prior.weight() == lambda);
+      plain.prepare(l, r);
+      prior.prepare(l, r);
+      cp = fullCosts(plain, w, h, D);
+      cq = fullCosts(prior, w, h, D);
+    } else {
+      CensusGradientCost plain;
+      DisparityPriorCost<CensusGradientCost> prior;
+      prior.setFavouredDisparity(centre.view(), lambda);
+      plain.prepare(l, r);
+      prior.prepare(l, r);
+      cp = fullCosts(plain, w, h, D);
+      cq = fullCosts(prior, w, h, D);
+    }
     long differ = 0, lowered = 0, clamped = 0;
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x)
@@ -536,22 +580,32 @@ TEST_CASE("Census disparity prior: the costs around the prior lowered by the ten
     CHECK(at(cq, 31, 10) == std::max(0, at(cp, 31, 10) - (lambda - (lambda + 1) / 2)));
     CHECK(at(cq, 31, 11) == std::max(0, at(cp, 31, 11) - (lambda + 1) / 2));
   }
-  // Off with lambda 0 or an empty view; lambda outside [0, maxCost] and a wrong size refused.
-  CensusCost off, zero;
-  zero.setDisparityPrior(centre.view(), 0);
+  // Off with weight 0 or an empty view (the base's costs); a weight outside [0, maxCost] and a
+  // wrong size refused.
+  CensusCost off;
+  DisparityPriorCost<CensusCost> zero, empty;
+  zero.setFavouredDisparity(centre.view(), 0);
+  empty.setFavouredDisparity({}, 9);
+  CHECK(empty.weight() == 0);
   off.prepare(l, r);
   zero.prepare(l, r);
+  empty.prepare(l, r);
   CHECK(fullCosts(off, w, h, D) == fullCosts(zero, w, h, D));
-  CensusCost c;
-  CHECK_THROWS_WITH(c.setDisparityPrior(centre.view(), c.maxCost() + 1),
-                    Catch::Contains("lambda must be in [0, "));
-  CHECK_THROWS_AS(c.setDisparityPrior(centre.view(), -1), InvalidArgument);
+  CHECK(fullCosts(off, w, h, D) == fullCosts(empty, w, h, D));
+  DisparityPriorCost<CensusCost> c;
+  CHECK(c.maxCost() == CensusCost().maxCost());
+  CHECK_THROWS_WITH(c.setFavouredDisparity(centre.view(), c.maxCost() + 1),
+                    Catch::Contains("weight must be in [0, "));
+  CHECK_THROWS_AS(c.setFavouredDisparity(centre.view(), -1), InvalidArgument);
   Image<float> small(w - 1, h, 0.f);
-  c.setDisparityPrior(small.view(), 3);
-  CHECK_THROWS_WITH(c.prepare(l, r), Catch::Contains("disparity prior"));
+  c.setFavouredDisparity(small.view(), 3);
+  CHECK_THROWS_WITH(c.prepare(l, r), Catch::Contains("favoured disparity"));
+  // Mutual information's setDisparityPrior learns from a map: another member, another name.
+  STATIC_REQUIRE(!f6d::stereo::detail::HasFavouredDisparity<MutualInformationCost>::value);
+  STATIC_REQUIRE(f6d::stereo::detail::HasFavouredDisparity<DisparityPriorCost<CensusCost>>::value);
 }
 
-TEST_CASE("Census cost rows: values and every ISA against the scalar reference",
+TEST_CASE("Census cost rows: values and every usable ISA bit-exact with the scalar reference",
           "[stereo][cost][simd]") {
   std::mt19937 rng(5);
   const auto l = randomImage(64, 4, rng), r = randomImage(64, 4, rng);
@@ -631,7 +685,7 @@ TEST_CASE("Census cost rows: values and every ISA against the scalar reference",
   }
 }
 
-TEST_CASE("SGM kernels: every ISA against the scalar reference on random data",
+TEST_CASE("SGM kernels: every usable ISA bit-exact with the scalar reference on random data",
           "[stereo][simd][kernels]") {
   std::mt19937 rng(9);
   using namespace f6d::stereo::detail;
@@ -701,33 +755,33 @@ TEST_CASE("SGM kernels: every ISA against the scalar reference on random data",
           REQUIRE(args.s_min == a0.s_min);
         };
         (void)check;
-#if F6D_STEREO_HAVE_SSE2
-        {
-          std::copy(prev.data(), prev.data() + ND * dp, c1.data());
-          auto a3 = make(c1, s1, in_place);
-          for (int i = 0; i < ND; ++i) a3.p2[i] = a0.p2[i];
-          aggregateColumn<Isa::Sse2, false>(a3);
-          check(a3);
+        if (isaUsable(Isa::Sse2)) {
+          {
+            std::copy(prev.data(), prev.data() + ND * dp, c1.data());
+            auto a3 = make(c1, s1, in_place);
+            for (int i = 0; i < ND; ++i) a3.p2[i] = a0.p2[i];
+            aggregateColumn<Isa::Sse2, false>(a3);
+            check(a3);
+          }
         }
-#endif
-#if F6D_STEREO_HAVE_AVX2
-        {
-          std::copy(prev.data(), prev.data() + ND * dp, c1.data());
-          auto a1 = make(c1, s1, in_place);
-          for (int i = 0; i < ND; ++i) a1.p2[i] = a0.p2[i];
-          aggregateColumn<Isa::Avx2, false>(a1);
-          check(a1);
+        if (isaUsable(Isa::Avx2)) {
+          {
+            std::copy(prev.data(), prev.data() + ND * dp, c1.data());
+            auto a1 = make(c1, s1, in_place);
+            for (int i = 0; i < ND; ++i) a1.p2[i] = a0.p2[i];
+            aggregateColumn<Isa::Avx2, false>(a1);
+            check(a1);
+          }
         }
-#endif
-#if F6D_STEREO_HAVE_AVX512
-        {
-          std::copy(prev.data(), prev.data() + ND * dp, c1.data());
-          auto a2 = make(c1, s1, in_place);
-          for (int i = 0; i < ND; ++i) a2.p2[i] = a0.p2[i];
-          aggregateColumn<Isa::Avx512, false>(a2);
-          check(a2);
+        if (isaUsable(Isa::Avx512)) {
+          {
+            std::copy(prev.data(), prev.data() + ND * dp, c1.data());
+            auto a2 = make(c1, s1, in_place);
+            for (int i = 0; i < ND; ++i) a2.p2[i] = a0.p2[i];
+            aggregateColumn<Isa::Avx512, false>(a2);
+            check(a2);
+          }
         }
-#endif
         // Column winner (valid lanes below the out-of-range sums needs no partial sums in).
         if (with_sin) continue;
         const unsigned s_inf = std::is_same_v<PathT, std::uint8_t> ? 4u * 255u : 0xFFFFu;
@@ -743,15 +797,15 @@ TEST_CASE("SGM kernels: every ISA against the scalar reference on random data",
             REQUIRE(w.s_second >= s_inf);
         };
         (void)checkWta;
-#if F6D_STEREO_HAVE_SSE2
-        checkWta(wtaColumn<Isa::Sse2>(s0.data(), n, a - sb, b - sb, a0.s_min));
-#endif
-#if F6D_STEREO_HAVE_AVX2
-        checkWta(wtaColumn<Isa::Avx2>(s0.data(), n, a - sb, b - sb, a0.s_min));
-#endif
-#if F6D_STEREO_HAVE_AVX512
-        checkWta(wtaColumn<Isa::Avx512>(s0.data(), n, a - sb, b - sb, a0.s_min));
-#endif
+        if (isaUsable(Isa::Sse2)) {
+          checkWta(wtaColumn<Isa::Sse2>(s0.data(), n, a - sb, b - sb, a0.s_min));
+        }
+        if (isaUsable(Isa::Avx2)) {
+          checkWta(wtaColumn<Isa::Avx2>(s0.data(), n, a - sb, b - sb, a0.s_min));
+        }
+        if (isaUsable(Isa::Avx512)) {
+          checkWta(wtaColumn<Isa::Avx512>(s0.data(), n, a - sb, b - sb, a0.s_min));
+        }
       }
     }
   };
@@ -760,8 +814,9 @@ TEST_CASE("SGM kernels: every ISA against the scalar reference on random data",
   run(std::uint16_t(0), std::uint16_t(0));
 }
 
-TEST_CASE("SGM right-image winner: every ISA against the scalar reference on random sums",
-          "[stereo][simd][kernels]") {
+TEST_CASE(
+    "SGM right-image winner: every usable ISA bit-exact with the scalar reference on random sums",
+    "[stereo][simd][kernels]") {
   // Random spans (multiples of 64, some empty) and sums from a small range, so that equal sums
   // (ties broken towards the smaller disparity) are frequent.
   using namespace f6d::stereo::detail;
@@ -800,19 +855,20 @@ TEST_CASE("SGM right-image winner: every ISA against the scalar reference on ran
       REQUIRE(rd0 == rd1);
     };
     (void)compare;
-#if F6D_STEREO_HAVE_SSE2
-    compare(std::integral_constant<Isa, Isa::Sse2>());
-#endif
-#if F6D_STEREO_HAVE_AVX2
-    compare(std::integral_constant<Isa, Isa::Avx2>());
-#endif
-#if F6D_STEREO_HAVE_AVX512
-    compare(std::integral_constant<Isa, Isa::Avx512>());
-#endif
+    if (isaUsable(Isa::Sse2)) {
+      compare(std::integral_constant<Isa, Isa::Sse2>());
+    }
+    if (isaUsable(Isa::Avx2)) {
+      compare(std::integral_constant<Isa, Isa::Avx2>());
+    }
+    if (isaUsable(Isa::Avx512)) {
+      compare(std::integral_constant<Isa, Isa::Avx512>());
+    }
   }
 }
 
-TEST_CASE("SGM P2' look-up: every ISA against the scalar reference", "[stereo][simd][kernels]") {
+TEST_CASE("SGM P2' look-up: every usable ISA bit-exact with the scalar reference",
+          "[stereo][simd][kernels]") {
   using namespace f6d::stereo::detail;
   std::mt19937 rng(19);
   auto run = [&](auto path_tag) {
@@ -836,15 +892,15 @@ TEST_CASE("SGM P2' look-up: every ISA against the scalar reference", "[stereo][s
         REQUIRE(o0 == o1);
       };
       (void)compare;
-#if F6D_STEREO_HAVE_SSE2
-      compare(std::integral_constant<Isa, Isa::Sse2>());
-#endif
-#if F6D_STEREO_HAVE_AVX2
-      compare(std::integral_constant<Isa, Isa::Avx2>());
-#endif
-#if F6D_STEREO_HAVE_AVX512
-      compare(std::integral_constant<Isa, Isa::Avx512>());
-#endif
+      if (isaUsable(Isa::Sse2)) {
+        compare(std::integral_constant<Isa, Isa::Sse2>());
+      }
+      if (isaUsable(Isa::Avx2)) {
+        compare(std::integral_constant<Isa, Isa::Avx2>());
+      }
+      if (isaUsable(Isa::Avx512)) {
+        compare(std::integral_constant<Isa, Isa::Avx512>());
+      }
       for (int x = 0; x < n; ++x)
         REQUIRE(o0[std::size_t(x)] ==
                 lut[std::size_t(std::abs(int(a[std::size_t(x) + 1]) - int(b[std::size_t(x)])))]);
@@ -915,9 +971,9 @@ TEST_CASE("Middlebury smoke test: venus with the accurate parameter set", "[ster
   p.p2 = 120;
   p.p2_gradient = 20;
   p.uniqueness = 10;
-  p.lr_max_diff = 0.5f;
-  p.median = true;
-  p.fill_holes = true;
+  p.post.lr_max_diff = 0.5f;
+  p.post.median = true;
+  p.post.fill_holes = true;
   SemiGlobalMatcher<CensusGradientCost, 16> sgm(p);
   DisparityImage d;
   sgm.compute(l, r, 0, 64, d);

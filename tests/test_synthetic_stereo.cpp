@@ -1,23 +1,23 @@
-// The figure of issue 3, item 7.3, at half resolution: the synthetic fisheye intersection
+// The synthetic accuracy figure (paper Section 7.1) at half resolution: the fisheye intersection
 // (renderer, 1 grey level of noise) through the default fisheye rig at scale 0.5 (814 x 618,
 // f = 250 px), cylindrically rectified to 814 x 200 (150 x 25 degrees), matched by SGM and by
 // hierarchical ZSSD in StereoPipeline, scored against the ground truth rendered through the
-// matching virtual rig (pipeline/synthetic_eval.hpp). Two scene seeds x two frame times.
+// matching virtual rig (eval/synthetic_eval.hpp). Two scene seeds x two frame times.
 //
 // The bounds are the values measured here (f6d-eval-synthetic --scale 0.5 --seeds 3,4
 // --times 0.8,1.6) with margins; the full-size figures are in docs/pipeline.md. Measured:
 // SGM bad-1 18.8 % (density 90.0 %), mean |e| 0.48 px, relative depth error at 25-35 m in the
 // central 60 degrees mean 4.95 % / median 3.2 % (0.5 px model: 9.6 %); ZSSD bad-1 31.1 %
 // (density 79.7 %), depth mean 6.5 % / median 3.3 %. Seeds 1,2 and 5,6 gave the same to
-// within 0.4 points. The third case adds StereoPipeline::Params::ground_warp, the fourth
-// ground_prior and census_lens_step (see there).
+// within 0.4 points. The third case matches relative to the road (RoadAligned), the fourth
+// adds the fitted road's prior and census rows at the lens's resolution (see there).
 #include <cmath>
 #include <cstdio>
 #include <vector>
 
+#include "f6d/eval/synthetic_eval.hpp"
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
-#include "f6d/pipeline/synthetic_eval.hpp"
 #include "f6d/sim/renderer.hpp"
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scenes.hpp"
@@ -28,6 +28,13 @@ namespace {
 using Fisheye = f6d::Equidistant<double>;
 using Virtual = f6d::Cylindrical<double>;
 using SgmPipeline = f6d::StereoPipeline<f6d::presets::CylindricalSgm>;
+struct WarpConfig {
+  using Camera = Fisheye;
+  using Virtual = f6d::Cylindrical<double>;
+  using DenseStereo = f6d::presets::RoadCensusSgm8;
+};
+using WarpPipeline = f6d::StereoPipeline<WarpConfig>;
+using PriorPipeline = f6d::StereoPipeline<f6d::presets::CylindricalRoadSgm>;
 using ZssdPipeline = f6d::StereoPipeline<f6d::presets::CylindricalZssd>;
 using Evaluator = f6d::SyntheticStereoEvaluator<f6d::CylindricalStereo<double>>;
 
@@ -49,14 +56,14 @@ const Scores& scores() {
     pz.matcher = f6d::presets::rectifiedFisheyeZssd();
     SgmPipeline sgm(rect, ps);
     ZssdPipeline zssd(rect, pz);
-    SgmPipeline::Params pw = ps;
-    pw.ground_warp = true;
-    SgmPipeline warp(rect, pw);
-    SgmPipeline::Params pp = pw;
-    pp.ground_prior = 4;
-    pp.census_lens_step = 0.65;
-    pp.ground_fit_tolerance = 4.0;  // px at half resolution (8 at full size)
-    SgmPipeline prior(rect, pp);
+    WarpPipeline::Params pw;
+    pw.matcher.sgm = ps.matcher.sgm;
+    pw.matcher.cost = ps.matcher.cost;
+    WarpPipeline warp(rect, pw);
+    PriorPipeline::Params pp;
+    pp.matcher = f6d::presets::rectifiedFisheyeRoadSgm();  // prior 4, census lens step 0.65
+    pp.matcher.road.fit_tolerance = 4.0;                   // px at half resolution (8 at full size)
+    PriorPipeline prior(rect, pp);
     Evaluator es(rect.geometry(), rect.validMask(f6d::StereoSide::kLeft),
                  rect.validMask(f6d::StereoSide::kRight), true);
     Evaluator ez = es, ew = es, ep = es;

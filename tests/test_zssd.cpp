@@ -1,6 +1,7 @@
 // ZSSD cost (cost/zssd.hpp) and hierarchical ZSSD correlation (hierarchical_zssd.hpp):
-// kernels against the definition, every compiled ISA against the scalar code, synthetic pairs
-// with known disparity, dense against sparse, validity flags, thread independence, bad input.
+// kernels against the definition, every usable ISA bit-exact against the scalar code, synthetic
+// pairs with known disparity, dense against sparse, validity flags, thread independence, bad
+// input (including unusable instruction sets).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -91,8 +92,7 @@ Image<std::uint8_t> randomImage(int w, int h, std::uint32_t seed) {
 
 // ---- helpers ----------------------------------------------------------------------------------
 
-template <ZssdIsa I>
-void blockCostsVsReference(int window) {
+void blockCostsVsReference(Isa isa, int window) {
   const int w = 96, h = 40;
   const auto L = randomImage(w, h, 11u + unsigned(window));
   const auto R = randomImage(w, h, 23u + unsigned(window));
@@ -135,7 +135,8 @@ void blockCostsVsReference(int window) {
   a.out = out.data();
   a.out_row = std::ptrdiff_t(dhi - dlo + 1) * 16;
   a.out_d = 16;
-  stereo::detail::zssdBlockCosts<I>(a, r);
+  stereo::detail::zssdWithIsa(
+      isa, [&](auto tag) { stereo::detail::ZssdKernels<decltype(tag)::value>::blockCosts(a, r); });
   int checked = 0, bad = 0;
   for (int yb = 0; yb < rows; ++yb)
     for (int d = dlo; d <= dhi; ++d)
@@ -147,7 +148,7 @@ void blockCostsVsReference(int window) {
         bad += ref != got;
         ++checked;
       }
-  INFO("isa " << zssdIsaName(I) << " window " << window << " (N = " << n << ")");
+  INFO("isa " << isaName(isa) << " window " << window << " (N = " << n << ")");
   CHECK(checked > 1000);
   CHECK(bad == 0);
 }
@@ -261,12 +262,17 @@ std::vector<Eigen::Vector2f> randomPoints(int n, int w, int h, std::uint32_t see
   return p;
 }
 
-template <ZssdIsa I>
 void denseAndSparse(HierarchicalZssd& m, const Scene& s, const std::vector<Eigen::Vector2f>& pts,
                     DisparityImage& d, Image<std::uint8_t>& st, std::vector<PointDisparity>& out) {
-  m.compute<I>(s.left, s.right, d, &st);
-  m.matchPoints<I>(s.left, s.right, pts, out);
+  m.compute(s.left, s.right, d, &st);
+  m.matchPoints(s.left, s.right, pts, out);
 }
+
+// Restores the thread count on scope exit (also when a REQUIRE fails).
+struct ThreadCountScope {
+  int saved = numThreads();
+  ~ThreadCountScope() { setNumThreads(saved); }
+};
 
 }  // namespace
 
@@ -289,19 +295,10 @@ TEST_CASE("ZSSD reference: offset invariance and exact zero for identical window
   CHECK_THROWS_AS(zssdReference(p.left, p.right, 30, 16, 0, 8), InvalidArgument);
 }
 
-TEST_CASE("ZSSD block kernel equals the definition for every window and ISA", "[zssd][simd]") {
-  for (int window : {3, 5, 7, 9, 11, 13}) {
-    blockCostsVsReference<ZssdIsa::Scalar>(window);
-#if F6D_ZSSD_HAVE_SSE2
-    blockCostsVsReference<ZssdIsa::Sse2>(window);
-#endif
-#if F6D_STEREO_HAVE_AVX2
-    blockCostsVsReference<ZssdIsa::Avx2>(window);
-#endif
-#if F6D_STEREO_HAVE_AVX512
-    blockCostsVsReference<ZssdIsa::Avx512>(window);
-#endif
-  }
+TEST_CASE("ZSSD block kernel is bit-exact with the definition for every window and usable ISA",
+          "[zssd][simd]") {
+  for (Isa isa : usableIsas())
+    for (int window : {3, 5, 7, 9, 11, 13}) blockCostsVsReference(isa, window);
 }
 
 TEST_CASE("HierarchicalZssd dense: constant disparity", "[zssd][dense]") {
@@ -485,7 +482,7 @@ TEST_CASE("HierarchicalZssd: sparse equals dense at the same pixels", "[zssd][sp
     DisparityImage d;
     Image<std::uint8_t> st;
     std::vector<PointDisparity> out;
-    denseAndSparse<kZssdBestIsa>(m, s, pts, d, st, out);
+    denseAndSparse(m, s, pts, d, st, out);
     REQUIRE(out.size() == pts.size());
     long valid = 0, mismatch = 0, border = 0;
     for (std::size_t i = 0; i < pts.size(); ++i) {
@@ -517,70 +514,147 @@ TEST_CASE("HierarchicalZssd: sparse equals dense at the same pixels", "[zssd][sp
   }
 }
 
-TEST_CASE("HierarchicalZssd: every ISA gives the scalar results", "[zssd][simd]") {
+TEST_CASE("HierarchicalZssd: every usable ISA is bit-exact with the scalar code", "[zssd][simd]") {
   const Scene s = makeScene(280, 110, 51u);
   const auto pts = randomPoints(800, 280, 110, 6u);
-  for (int window : {5, 7, 11}) {
-    HierarchicalZssdParams prm;
-    prm.window = window;
-    prm.num_disparities = 60;
-    prm.min_curvature = 2.0f;
-    HierarchicalZssd m(prm);
-    DisparityImage d0, d1;
-    Image<std::uint8_t> s0, s1;
-    std::vector<PointDisparity> p0, p1;
-    denseAndSparse<ZssdIsa::Scalar>(m, s, pts, d0, s0, p0);
-    const auto same = [&]() {
-      bool ok = sameMaps(d0, d1) && sameImages(s0, s1) && p0.size() == p1.size();
-      for (std::size_t i = 0; ok && i < p0.size(); ++i)
-        ok = p0[i].disparity16 == p1[i].disparity16 && p0[i].status == p1[i].status &&
-             p0[i].variance == p1[i].variance;
-      return ok;
-    };
-#if F6D_ZSSD_HAVE_SSE2
-    denseAndSparse<ZssdIsa::Sse2>(m, s, pts, d1, s1, p1);
-    INFO("sse2, window " << window);
-    CHECK(same());
-#endif
-#if F6D_STEREO_HAVE_AVX2
-    denseAndSparse<ZssdIsa::Avx2>(m, s, pts, d1, s1, p1);
-    INFO("avx2, window " << window);
-    CHECK(same());
-#endif
-#if F6D_STEREO_HAVE_AVX512
-    denseAndSparse<ZssdIsa::Avx512>(m, s, pts, d1, s1, p1);
-    INFO("avx512, window " << window);
-    CHECK(same());
-#endif
-    static_cast<void>(same);  // (unused when no SIMD ISA is compiled in)
-    CHECK(d0.countValid() > 12000);
+  for (int levels : {1, 3}) {
+    for (int window : {5, 7, 11}) {
+      HierarchicalZssdParams prm;
+      prm.window = window;
+      prm.levels = levels;
+      prm.num_disparities = 60;
+      prm.min_curvature = 2.0f;
+      HierarchicalZssd m0(prm, Isa::Scalar);
+      CHECK(m0.isa() == Isa::Scalar);
+      DisparityImage d0, d1;
+      Image<std::uint8_t> s0, s1;
+      std::vector<PointDisparity> p0, p1;
+      denseAndSparse(m0, s, pts, d0, s0, p0);
+      CHECK(d0.countValid() > 12000);
+      for (Isa isa : usableIsas()) {
+        HierarchicalZssd m(prm, isa);
+        REQUIRE(m.isa() == isa);
+        denseAndSparse(m, s, pts, d1, s1, p1);
+        bool same = p0.size() == p1.size();
+        for (std::size_t i = 0; same && i < p0.size(); ++i)
+          same = p0[i].disparity16 == p1[i].disparity16 && p0[i].status == p1[i].status &&
+                 p0[i].variance == p1[i].variance && p0[i].cost == p1[i].cost &&
+                 p0[i].curvature == p1[i].curvature;
+        INFO(isaName(isa) << ", levels " << levels << ", window " << window);
+        CHECK(sameMaps(d0, d1));
+        CHECK(sameImages(s0, s1));
+        CHECK(same);
+      }
+    }
+  }
+  // The explicit template forms run the same kernels.
+  HierarchicalZssdParams prm;
+  prm.num_disparities = 60;
+  HierarchicalZssd m(prm, Isa::Scalar);
+  DisparityImage d0, d1;
+  m.compute(s.left, s.right, d0);
+  m.compute<Isa::Scalar>(s.left, s.right, d1);
+  CHECK(sameMaps(d0, d1));
+  if (isaUsable(Isa::Sse2)) {
+    m.compute<Isa::Sse2>(s.left, s.right, d1);
+    CHECK(sameMaps(d0, d1));
   }
 }
 
-TEST_CASE("HierarchicalZssd: results do not depend on the thread count", "[zssd][threads]") {
+TEST_CASE("HierarchicalZssd and ZssdCost: forcing an unusable or unknown ISA throws",
+          "[zssd][simd]") {
+  HierarchicalZssd m;
+  ZssdCost c;
+  CHECK(m.isa() == bestIsa());
+  CHECK(c.isa() == bestIsa());
+  CHECK(isaUsable(m.isa()));
+  for (Isa isa : kAllIsas) {
+    INFO(isaName(isa));
+    if (isaUsable(isa)) {
+      CHECK_NOTHROW(HierarchicalZssd(HierarchicalZssdParams{}, isa));
+      CHECK_NOTHROW(ZssdCost(ZssdCostParams{}, isa));
+      m.setIsa(isa);
+      CHECK(m.isa() == isa);
+    } else {
+      CHECK_THROWS_AS(HierarchicalZssd(HierarchicalZssdParams{}, isa), InvalidArgument);
+      CHECK_THROWS_AS(ZssdCost(ZssdCostParams{}, isa), InvalidArgument);
+      CHECK_THROWS_AS(m.setIsa(isa), InvalidArgument);
+      CHECK_THROWS_AS(c.setIsa(isa), InvalidArgument);
+    }
+  }
+  // Not an enumerator at all.
+  const Isa bogus = static_cast<Isa>(17);
+  CHECK_THROWS_AS(HierarchicalZssd(HierarchicalZssdParams{}, bogus), InvalidArgument);
+  CHECK_THROWS_AS(ZssdCost(ZssdCostParams{}, bogus), InvalidArgument);
+  CHECK_THROWS_AS(m.setIsa(bogus), InvalidArgument);
+  // Unknown names (the F6D_ISA spelling).
+  CHECK_THROWS_AS(parseIsa("avx1024"), InvalidArgument);
+  CHECK_THROWS_AS(parseIsa(""), InvalidArgument);
+  CHECK(parseIsa("scalar") == Isa::Scalar);
+}
+
+TEST_CASE("HierarchicalZssd: results are identical for 1, 2, 3 and 7 threads", "[zssd][threads]") {
   const Scene s = makeScene(300, 140, 61u);
   const auto pts = randomPoints(500, 300, 140, 7u);
-  HierarchicalZssdParams prm;
-  prm.num_disparities = 64;
-  const int saved = numThreads();
-  DisparityImage ref, d;
-  Image<std::uint8_t> rs, st;
-  std::vector<PointDisparity> rp, p;
-  for (int threads : {1, 2, 3, 5}) {
-    setNumThreads(threads);
-    HierarchicalZssd m(prm);
-    denseAndSparse<kZssdBestIsa>(m, s, pts, threads == 1 ? ref : d, threads == 1 ? rs : st,
-                                 threads == 1 ? rp : p);
-    if (threads == 1) continue;
-    INFO(threads << " threads");
-    CHECK(sameMaps(ref, d));
-    CHECK(sameImages(rs, st));
-    bool same = rp.size() == p.size();
-    for (std::size_t i = 0; same && i < p.size(); ++i)
-      same = rp[i].disparity16 == p[i].disparity16 && rp[i].status == p[i].status;
-    CHECK(same);
+  ThreadCountScope restore;
+  for (int levels : {1, 3}) {
+    HierarchicalZssdParams prm;
+    prm.num_disparities = 64;
+    prm.levels = levels;
+    DisparityImage ref, d;
+    Image<std::uint8_t> rs, st;
+    std::vector<PointDisparity> rp, p;
+    for (int threads : {1, 2, 3, 7}) {
+      setNumThreads(threads);
+      REQUIRE(numThreads() == threads);
+      HierarchicalZssd m(prm);
+      denseAndSparse(m, s, pts, threads == 1 ? ref : d, threads == 1 ? rs : st,
+                     threads == 1 ? rp : p);
+      if (threads == 1) continue;
+      INFO(threads << " threads, levels " << levels);
+      CHECK(sameMaps(ref, d));
+      CHECK(sameImages(rs, st));
+      bool same = rp.size() == p.size();
+      for (std::size_t i = 0; same && i < p.size(); ++i)
+        same = rp[i].disparity16 == p[i].disparity16 && rp[i].status == p[i].status;
+      CHECK(same);
+    }
   }
-  setNumThreads(saved);
+}
+
+TEST_CASE("ZssdCost: prepare and cost rows are identical for 1, 2, 3 and 7 threads",
+          "[zssd][cost][threads]") {
+  const auto p = makePair(150, 40, 9.0, 0.0, 0.0, 17u);
+  const int w = 150, nd = 64;
+  std::vector<std::int32_t> sb(w, 0), se(w, nd), vb(w, 0), ve(w);
+  std::vector<std::int64_t> off(w);
+  for (int x = 0; x < w; ++x) {
+    ve[std::size_t(x)] = std::min(nd, x + 1);
+    off[std::size_t(x)] = std::int64_t(x) * nd;
+  }
+  CostRowLayout layout;
+  layout.width = w;
+  layout.span_begin = sb.data();
+  layout.span_end = se.data();
+  layout.valid_begin = vb.data();
+  layout.valid_end = ve.data();
+  layout.offset = off.data();
+  layout.row_size = std::int64_t(w) * nd;
+  ThreadCountScope restore;
+  std::vector<std::uint16_t> ref, rows(std::size_t(w) * nd * 40);
+  for (int threads : {1, 2, 3, 7}) {
+    setNumThreads(threads);
+    ZssdCost cost(ZssdCostParams{5});
+    cost.prepare(p.left, p.right);
+    for (int y = 0; y < 40; ++y)
+      cost.costRow(y, layout, rows.data() + std::size_t(y) * std::size_t(w) * nd);
+    if (threads == 1) {
+      ref = rows;
+      continue;
+    }
+    INFO(threads << " threads");
+    CHECK(rows == ref);
+  }
 }
 
 TEST_CASE("HierarchicalZssd: workspaces are reused across frames", "[zssd]") {
@@ -635,7 +709,9 @@ TEST_CASE("HierarchicalZssd: bad input throws InvalidArgument naming the problem
   CHECK_NOTHROW(m.compute(p.left, p.right, d));
 }
 
-TEST_CASE("ZssdCost policy: costs are the rounded RMS of the exact ZSSD", "[zssd][cost]") {
+TEST_CASE(
+    "ZssdCost policy: costs are the rounded RMS of the exact ZSSD, bit-exact for every usable ISA",
+    "[zssd][cost]") {
   static_assert(checkMatchingCost<ZssdCost>());
   const auto p = makePair(150, 40, 9.0, 0.0, 0.0, 13u);
   ZssdCost cost(ZssdCostParams{7});
@@ -672,18 +748,14 @@ TEST_CASE("ZssdCost policy: costs are the rounded RMS of the exact ZSSD", "[zssd
       }
     CHECK(checked > 4000);
     CHECK(bad == 0);
-#if F6D_ZSSD_HAVE_SSE2
-    cost.costRowZssd<ZssdIsa::Sse2>(y, layout, row2.data());
-    CHECK(row == row2);
-#endif
-#if F6D_STEREO_HAVE_AVX2
-    cost.costRowIsa<Isa::Avx2>(y, layout, row2.data());
-    CHECK(row == row2);
-#endif
-#if F6D_STEREO_HAVE_AVX512
-    cost.costRowIsa<Isa::Avx512>(y, layout, row2.data());
-    CHECK(row == row2);
-#endif
+    for (Isa isa : usableIsas()) {
+      ZssdCost c2(ZssdCostParams{7}, isa);
+      c2.prepare(p.left, p.right);
+      std::fill(row2.begin(), row2.end(), std::uint16_t(0xA5A5));
+      c2.costRow(y, layout, row2.data());
+      INFO(isaName(isa));
+      CHECK(row == row2);
+    }
   }
   // The true disparity has the smallest cost in the interior.
   cost.costRow(20, layout, row.data());

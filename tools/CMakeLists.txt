@@ -16,7 +16,7 @@ endforeach()
 # End-to-end tests of the tools (tests/tools/*.sh; exit code 77 = skipped, data missing).
 if(F6D_BUILD_TESTS AND TARGET f6d-stereo AND TARGET f6d-eval-stereo AND TARGET f6d-demo
    AND TARGET f6d-eval-synthetic)
-  foreach(case IN ITEMS errors middlebury demo ros synthetic)
+  foreach(case IN ITEMS errors middlebury demo ros synthetic isa)
     add_test(NAME tool_f6d_stereo_${case}
              COMMAND bash ${PROJECT_SOURCE_DIR}/tests/tools/stereo_tool.sh ${case}
                      $<TARGET_FILE_DIR:f6d-stereo> ${F6D_DATA_DIR}

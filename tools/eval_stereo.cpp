@@ -1,5 +1,5 @@
 // f6d-eval-stereo: scores a disparity map against Middlebury-format ground truth with the masks
-// of OpenCV's stereo accuracy test (see f6d/stereo/eval.hpp).
+// of OpenCV's stereo accuracy test (see f6d/eval/disparity_eval.hpp).
 //
 //   f6d-eval-stereo DISPARITY (--middlebury DIR | --gt disp2.png --gt-scale S [--gt-right
 //                   disp6.png]) [--disp-scale S] [--border 10] [--json]
@@ -17,8 +17,9 @@
 #include <string>
 
 #include "f6d/core/error.hpp"
+#include "f6d/eval/disparity_eval.hpp"
 #include "f6d/io/image_io.hpp"
-#include "f6d/stereo/eval.hpp"
+#include "tool_args.hpp"
 
 using namespace f6d;
 using namespace f6d::stereo;
@@ -45,17 +46,7 @@ against Middlebury ground truth. Masks as OpenCV's stereo test: left/right groun
   --json               print a JSON summary as the last line
 )";
 
-[[noreturn]] void usageError(const std::string& msg) {
-  std::fprintf(stderr, "f6d-eval-stereo: %s\n%s", msg.c_str(), kUsage);
-  std::exit(2);
-}
-
-double toDouble(const std::string& opt, const char* v) {
-  char* end = nullptr;
-  const double x = std::strtod(v, &end);
-  if (!end || *end != '\0' || end == v) usageError(opt + ": not a number: '" + v + "'");
-  return x;
-}
+const f6d::tools::CommandLine kCli("f6d-eval-stereo", kUsage);
 
 bool endsWith(std::string s, const std::string& suffix) {
   for (auto& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
@@ -129,13 +120,9 @@ int main(int argc, char** argv) {
   EvalParams ep;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 >= argc) usageError(a + " needs a value");
-      return argv[++i];
-    };
+    auto value = [&] { return kCli.value(a, argc, argv, i); };
     if (a == "-h" || a == "--help") {
-      std::fputs(kUsage, stdout);
-      return 0;
+      kCli.printUsage();
     } else if (a == "--middlebury") {
       mb_dir = value();
     } else if (a == "--gt") {
@@ -143,11 +130,11 @@ int main(int argc, char** argv) {
     } else if (a == "--gt-right") {
       gt_right_path = value();
     } else if (a == "--gt-scale") {
-      gt_scale = toDouble(a, value());
+      gt_scale = kCli.toDouble(a, value());
     } else if (a == "--disp-scale") {
-      disp_scale = toDouble(a, value());
+      disp_scale = kCli.toDouble(a, value());
     } else if (a == "--border") {
-      ep.border = int(toDouble(a, value()));
+      ep.border = int(kCli.toDouble(a, value()));
     } else if (a == "--no-right") {
       const std::string m = value();
       if (m == "all")
@@ -155,21 +142,22 @@ int main(int argc, char** argv) {
       else if (m == "warp")
         ep.no_right = NoRightGroundTruth::ForwardWarp;
       else
-        usageError("--no-right: all or warp");
+        kCli.usageError("--no-right: all or warp");
     } else if (a == "--json") {
       json = true;
     } else if (!a.empty() && a[0] == '-') {
-      usageError("unknown option '" + a + "'");
+      kCli.usageError("unknown option '" + a + "'");
     } else if (disp_path.empty()) {
       disp_path = a;
     } else {
-      usageError("too many arguments ('" + a + "')");
+      kCli.usageError("too many arguments ('" + a + "')");
     }
   }
-  if (disp_path.empty()) usageError("need a DISPARITY file");
-  if (mb_dir.empty() == gt_path.empty()) usageError("give either --middlebury DIR or --gt FILE");
-  if (!(disp_scale > 0)) usageError("--disp-scale must be positive");
-  if (ep.border < 0) usageError("--border must be >= 0");
+  if (disp_path.empty()) kCli.usageError("need a DISPARITY file");
+  if (mb_dir.empty() == gt_path.empty())
+    kCli.usageError("give either --middlebury DIR or --gt FILE");
+  if (!(disp_scale > 0)) kCli.usageError("--disp-scale must be positive");
+  if (ep.border < 0) kCli.usageError("--border must be >= 0");
   try {
     std::string name;
     if (!mb_dir.empty()) {

@@ -1,5 +1,5 @@
 // f6d-eval-synthetic: the stereo pipeline on the synthetic fisheye intersection against exact
-// ground truth (issue 3, figure 7.3; paper Section 7.1).
+// ground truth (paper Section 7.1).
 //
 // For every scene seed and every frame time: the intersection scene (sim::intersectionScene)
 // is rendered through the default fisheye rig (sim::defaultRig, f = 500 px, b = 0.5 m,
@@ -7,7 +7,7 @@
 // left/right), rectified cylindrically at 1628 x 400 (150 x 25 degrees) by
 // StereoPipeline<Config>, matched by SGM (census 9x7, 8 paths) and by hierarchical ZSSD, and
 // scored against the ground truth rendered straight through the matching virtual rig
-// (pipeline/synthetic_eval.hpp: scored pixels, bad-1 with unmatched pixels as errors, density,
+// (eval/synthetic_eval.hpp: scored pixels, bad-1 with unmatched pixels as errors, density,
 // relative depth error at 25-35 m, the 0.5 px prediction), overall and by azimuth band
 // (0-30, 30-60, 60-75 degrees).
 //
@@ -23,31 +23,52 @@
 #include <sstream>
 #include <string>
 #include <type_traits>
+#include <variant>
 #include <vector>
 
 #include "f6d/camera/equidistant.hpp"
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/eval/synthetic_eval.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/io/image_io.hpp"
 #include "f6d/pipeline/presets.hpp"
+#include "f6d/pipeline/road_aligned.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
-#include "f6d/pipeline/synthetic_eval.hpp"
 #include "f6d/sim/renderer.hpp"
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scenes.hpp"
 #include "f6d/stereo/cost/census.hpp"
+#include "f6d/stereo/cost/disparity_prior.hpp"
+#include "f6d/stereo/cost/sheared_census.hpp"
 #include "f6d/stereo/hierarchical_zssd.hpp"
 #include "f6d/stereo/sgm.hpp"
+#include "tool_args.hpp"
 
 namespace {
 
 using Camera = f6d::Equidistant<double>;
 using Virtual = f6d::Cylindrical<double>;
 
+template <class Matcher>
+struct CylinderConfig {
+  using Camera = f6d::Equidistant<double>;
+  using Virtual = f6d::Cylindrical<double>;
+  using DenseStereo = Matcher;
+};
 using SgmConfig = f6d::presets::CylindricalSgm;
+using SgmShearConfig = CylinderConfig<f6d::presets::RoadShearedCensusSgm8>;  // --ground-shear
+using SgmWarpConfig = CylinderConfig<f6d::presets::RoadCensusSgm8>;          // --ground-warp
+using SgmPriorConfig = f6d::presets::CylindricalRoadSgm;                     // --ground-prior
 using AccurateConfig = f6d::presets::CylindricalAccurateSgm;
+using AccurateWarpConfig = CylinderConfig<f6d::RoadAligned<f6d::presets::AccurateSgm16>>;
 using ZssdConfig = f6d::presets::CylindricalZssd;
+template <class Config>
+using Pipeline = f6d::StereoPipeline<Config>;
+/// The SGM pipeline the options choose (the road options are matcher types).
+using SgmPipeline = std::variant<std::monostate, Pipeline<SgmConfig>, Pipeline<SgmShearConfig>,
+                                 Pipeline<SgmWarpConfig>, Pipeline<SgmPriorConfig>,
+                                 Pipeline<AccurateConfig>, Pipeline<AccurateWarpConfig>>;
 
 const char* kUsage = R"(usage: f6d-eval-synthetic [options]
 Stereo pipeline on the rendered fisheye intersection, scored against exact ground truth.
@@ -76,15 +97,15 @@ Stereo pipeline on the rendered fisheye intersection, scored against exact groun
                       T of the closest candidate, default 8); default: the parameter set's own
   --ground-warp       SGM relative to the road: the right image warped by the flat road's
                       disparity, matched, and the road's disparity added back
-                      (StereoPipeline::Params::ground_warp; any SGM parameters)
+                      (f6d::RoadAligned<SGM>; any SGM parameters)
   --ground-warp-margin N  disparities below the road searched with --ground-warp (default 8)
   --ground-prior L    with --ground-warp and census SGM: two passes per frame, the road plane
                       fitted to the first, its disparity favoured by up to L in the second
-                      (StereoPipeline::Params::ground_prior)
+                      (RoadAligned with a DisparityPriorCost)
   --ground-fit-tolerance T  px from the assumed road that --ground-prior's fit considers
                       (default 8 times --scale)
   --census-lens-step S  census rows spaced by S lens pixels, per column (census SGM;
-                      StereoPipeline::Params::census_lens_step)
+                      CensusParams::lens_step)
   --ground-error P,H  the road plane assumed by --ground-warp / --ground-shear is tilted by P
                       degrees about the vehicle's x axis and raised by H m (default 0,0): how
                       the road prior copes with pitching and bumps
@@ -99,10 +120,7 @@ Stereo pipeline on the rendered fisheye intersection, scored against exact groun
   --json              print a JSON summary as the last line
 )";
 
-[[noreturn]] void usageError(const std::string& msg) {
-  std::fprintf(stderr, "f6d-eval-synthetic: %s\n%s", msg.c_str(), kUsage);
-  std::exit(2);
-}
+const f6d::tools::CommandLine kCli("f6d-eval-synthetic", kUsage);
 
 std::vector<double> parseList(const std::string& opt, const std::string& v) {
   std::vector<double> out;
@@ -111,18 +129,12 @@ std::vector<double> parseList(const std::string& opt, const std::string& v) {
   while (std::getline(ss, item, ',')) {
     char* end = nullptr;
     const double x = std::strtod(item.c_str(), &end);
-    if (item.empty() || !end || *end != '\0') usageError(opt + ": not a number: '" + item + "'");
+    if (item.empty() || !end || *end != '\0')
+      kCli.usageError(opt + ": not a number: '" + item + "'");
     out.push_back(x);
   }
-  if (out.empty()) usageError(opt + ": empty list");
+  if (out.empty()) kCli.usageError(opt + ": empty list");
   return out;
-}
-
-double toDouble(const std::string& opt, const char* v) {
-  char* end = nullptr;
-  const double x = std::strtod(v, &end);
-  if (!end || *end != '\0' || end == v) usageError(opt + ": not a number: '" + v + "'");
-  return x;
 }
 
 enum class Surface { kAll, kRoad, kObjects };
@@ -159,38 +171,34 @@ Options parse(int argc, char** argv) {
   Options o;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 >= argc) usageError(a + " needs a value");
-      return argv[++i];
-    };
+    auto value = [&] { return kCli.value(a, argc, argv, i); };
     if (a == "-h" || a == "--help") {
-      std::fputs(kUsage, stdout);
-      std::exit(0);
+      kCli.printUsage();
     } else if (a == "--seeds") {
       o.seeds = parseList(a, value());
       for (double s : o.seeds)
         if (!(s >= 0 && s < 4e9 && s == std::floor(s)))
-          usageError("--seeds: non-negative integers");
+          kCli.usageError("--seeds: non-negative integers");
     } else if (a == "--times") {
       o.times = parseList(a, value());
     } else if (a == "--scale") {
-      o.scale = toDouble(a, value());
+      o.scale = kCli.toDouble(a, value());
     } else if (a == "--fisheye-scale") {
-      o.fisheye_scale = toDouble(a, value());
+      o.fisheye_scale = kCli.toDouble(a, value());
     } else if (a == "--params") {
       const std::string v = value();
       if (v != "fisheye" && v != "default" && v != "accurate")
-        usageError("--params: fisheye, default or accurate");
+        kCli.usageError("--params: fisheye, default or accurate");
       o.fisheye_params = v != "default";
       o.accurate = v == "accurate";
     } else if (a == "--supersampling") {
-      o.supersampling = int(toDouble(a, value()));
+      o.supersampling = int(kCli.toDouble(a, value()));
     } else if (a == "--min-distance") {
-      o.min_distance = toDouble(a, value());
+      o.min_distance = kCli.toDouble(a, value());
     } else if (a == "--depth-band") {
       const auto v = parseList(a, value());
       if (v.size() != 2 || !(v[0] > 0 && v[1] > v[0]))
-        usageError("--depth-band: A,B with 0 < A < B");
+        kCli.usageError("--depth-band: A,B with 0 < A < B");
       o.depth_min = v[0];
       o.depth_max = v[1];
     } else if (a == "--direct") {
@@ -204,16 +212,16 @@ Options parse(int argc, char** argv) {
       else if (v == "objects")
         o.surface = Surface::kObjects;
       else
-        usageError("--surface: all, road or objects");
+        kCli.usageError("--surface: all, road or objects");
     } else if (a == "--sgm-fill") {
       o.sgm_fill = true;
     } else if (a == "--matchers") {
       const std::string v = value();
       o.sgm = v.find("sgm") != std::string::npos;
       o.zssd = v.find("zssd") != std::string::npos;
-      if (!o.sgm && !o.zssd) usageError("--matchers: sgm, zssd or sgm,zssd");
+      if (!o.sgm && !o.zssd) kCli.usageError("--matchers: sgm, zssd or sgm,zssd");
     } else if (a == "--threads") {
-      o.threads = int(toDouble(a, value()));
+      o.threads = int(kCli.toDouble(a, value()));
     } else if (a == "--ground-shear") {
       o.ground_shear = true;
     } else if (a == "--ground-warp") {
@@ -221,9 +229,9 @@ Options parse(int argc, char** argv) {
     } else if (a == "--ground-error") {
       const std::string v = value();
       const auto c = v.find(',');
-      if (c == std::string::npos) usageError("--ground-error: PITCH_DEG,HEIGHT_M");
-      o.ground_pitch_deg = toDouble(a, v.substr(0, c).c_str());
-      o.ground_height = toDouble(a, v.substr(c + 1).c_str());
+      if (c == std::string::npos) kCli.usageError("--ground-error: PITCH_DEG,HEIGHT_M");
+      o.ground_pitch_deg = kCli.toDouble(a, v.substr(0, c).c_str());
+      o.ground_height = kCli.toDouble(a, v.substr(c + 1).c_str());
     } else if (a == "--fill-mismatch") {
       const std::string v = value();
       const std::string kind = v.substr(0, v.find(','));
@@ -232,20 +240,20 @@ Options parse(int argc, char** argv) {
       else if (kind == "similar")
         o.fill_mismatch = 1;
       else
-        usageError("--fill-mismatch: median or similar[,T]");
+        kCli.usageError("--fill-mismatch: median or similar[,T]");
       if (v.find(',') != std::string::npos)
-        o.fill_tolerance = int(toDouble(a, v.substr(v.find(',') + 1).c_str()));
+        o.fill_tolerance = int(kCli.toDouble(a, v.substr(v.find(',') + 1).c_str()));
     } else if (a == "--ground-fit-tolerance") {
-      o.fit_tol = toDouble(a, value());
+      o.fit_tol = kCli.toDouble(a, value());
     } else if (a == "--ground-prior") {
-      const double v = toDouble(a, value());
+      const double v = kCli.toDouble(a, value());
       if (!(v >= 1.0 && v <= 255.0 && v == std::floor(v)))
-        usageError("--ground-prior: an integer in [1, 255]");
+        kCli.usageError("--ground-prior: an integer in [1, 255]");
       o.ground_prior = int(v);
     } else if (a == "--census-lens-step") {
-      o.lens_step = toDouble(a, value());
+      o.lens_step = kCli.toDouble(a, value());
     } else if (a == "--ground-warp-margin") {
-      o.ground_warp_margin = int(toDouble(a, value()));
+      o.ground_warp_margin = int(kCli.toDouble(a, value()));
     } else if (a == "--dump") {
       o.dump = value();
     } else if (a == "--quiet") {
@@ -253,7 +261,7 @@ Options parse(int argc, char** argv) {
     } else if (a == "--json") {
       o.json = true;
     } else {
-      usageError("unknown option '" + a + "'");
+      kCli.usageError("unknown option '" + a + "'");
     }
   }
   return o;
@@ -392,9 +400,10 @@ void writeErrorPicture(const std::string& path, f6d::ImageView<const std::uint8_
 int main(int argc, char** argv) {
   const Options o = parse(argc, argv);
   try {
-    if (o.ground_prior > 0 && !o.ground_warp) usageError("--ground-prior: needs --ground-warp");
+    if (o.ground_prior > 0 && !o.ground_warp)
+      kCli.usageError("--ground-prior: needs --ground-warp");
     if ((o.ground_prior > 0 || o.lens_step > 0.0) && (!o.sgm || o.accurate))
-      usageError(
+      kCli.usageError(
           "--ground-prior and --census-lens-step: need the census SGM (--params fisheye or "
           "default)");
     if (o.threads > 0) f6d::setNumThreads(o.threads);
@@ -406,50 +415,93 @@ int main(int argc, char** argv) {
 
     // Pipelines: one rectification, shared.
     const f6d::RectificationMap<Camera, Virtual> rect(rig, ro);
-    auto sgm_params = pipelineParams<SgmConfig>(o, ro);
+    if (o.ground_shear && (!o.sgm || o.accurate))
+      kCli.usageError("--ground-shear: needs the census SGM (--params fisheye or default)");
+    f6d::require(!(o.ground_shear && o.ground_warp),
+                 "--ground-warp and --ground-shear cannot be combined (the warp already aligns "
+                 "the road)");
     auto zssd_params = pipelineParams<ZssdConfig>(o, ro);
-    if (o.fisheye_params) {
-      sgm_params.matcher = f6d::presets::rectifiedFisheyeSgm();
-      zssd_params.matcher = f6d::presets::rectifiedFisheyeZssd();
+    if (o.fisheye_params) zssd_params.matcher = f6d::presets::rectifiedFisheyeZssd();
+    // The matchers' own parameters: SGM (census or accurate), then the road's.
+    auto census = f6d::DenseStereoTraits<f6d::presets::CensusSgm8>::Params();
+    if (o.fisheye_params) census = f6d::presets::rectifiedFisheyeSgm();
+    auto accurate = f6d::presets::accurateSgm();
+    for (f6d::stereo::SgmParams* sp : {&census.sgm, &accurate.sgm}) {
+      sp->post.fill_holes = o.sgm_fill;
+      if (o.fill_mismatch == 0) sp->post.fill.mismatch = f6d::stereo::MismatchFill::kMedian;
+      if (o.fill_mismatch == 1)
+        sp->post.fill.mismatch = f6d::stereo::MismatchFill::kSimilarIntensity;
+      sp->post.fill.intensity_tolerance = o.fill_tolerance;
     }
-    sgm_params.matcher.sgm.fill_holes = o.sgm_fill;
-    sgm_params.ground_shear = o.ground_shear;
-    sgm_params.ground_warp = o.ground_warp;
-    sgm_params.ground_warp_margin = o.ground_warp_margin;
-    sgm_params.census_lens_step = o.lens_step;
-    sgm_params.ground_prior = o.ground_prior;
-    sgm_params.ground_fit_tolerance = o.fit_tol > 0.0 ? o.fit_tol : 8.0 * o.scale;
+    f6d::stereo::CensusParams census_window = census.cost.params();
+    census_window.lens_step = o.lens_step;
+    census.cost = f6d::stereo::CensusCost(census_window);
+    f6d::RoadParams road_params;
+    road_params.margin = o.ground_warp_margin;
+    if (o.ground_prior > 0) road_params.prior_weight = o.ground_prior;
+    road_params.fit_tolerance = o.fit_tol > 0.0 ? o.fit_tol : 8.0 * o.scale;
     {
       const double t = o.ground_pitch_deg * 3.14159265358979323846 / 180.0;
-      sgm_params.ground.normal = Eigen::Vector3d(0.0, std::cos(t), -std::sin(t));
-      sgm_params.ground.offset = o.ground_height;
+      road_params.plane.normal = Eigen::Vector3d(0.0, std::cos(t), -std::sin(t));
+      road_params.plane.offset = o.ground_height;
     }
-    auto acc_params = pipelineParams<AccurateConfig>(o, ro);
-    acc_params.matcher = f6d::presets::accurateSgm();
-    acc_params.matcher.sgm.fill_holes = o.sgm_fill;
-    acc_params.ground_warp = o.ground_warp;
-    acc_params.ground_warp_margin = o.ground_warp_margin;
-    for (f6d::stereo::SgmParams* sp : {&sgm_params.matcher.sgm, &acc_params.matcher.sgm}) {
-      if (o.fill_mismatch == 0) sp->fill.mismatch = f6d::stereo::MismatchFill::kMedian;
-      if (o.fill_mismatch == 1) sp->fill.mismatch = f6d::stereo::MismatchFill::kSimilarIntensity;
-      sp->fill.intensity_tolerance = o.fill_tolerance;
+    // One pipeline type per combination the options offer.
+    auto build = [&](auto config, const auto& matcher) {
+      using Config = decltype(config);
+      auto p = pipelineParams<Config>(o, ro);
+      p.matcher = matcher;
+      return Pipeline<Config>(rect, p);
+    };
+    SgmPipeline sgm;
+    if (o.sgm && o.accurate) {
+      if (o.ground_warp) {
+        f6d::DenseStereoTraits<AccurateWarpConfig::DenseStereo>::Params m;
+        m.sgm = accurate.sgm;
+        m.cost = accurate.cost;
+        m.road = road_params;
+        sgm.emplace<Pipeline<AccurateWarpConfig>>(build(AccurateWarpConfig(), m));
+      } else {
+        sgm.emplace<Pipeline<AccurateConfig>>(build(AccurateConfig(), accurate));
+      }
+    } else if (o.sgm) {
+      if (o.ground_shear) {
+        f6d::DenseStereoTraits<SgmShearConfig::DenseStereo>::Params m;
+        m.sgm = census.sgm;
+        m.cost = f6d::stereo::ShearedCensusCost(census.cost.params());
+        m.road = road_params;
+        sgm.emplace<Pipeline<SgmShearConfig>>(build(SgmShearConfig(), m));
+      } else if (o.ground_prior > 0) {
+        f6d::DenseStereoTraits<SgmPriorConfig::DenseStereo>::Params m;
+        m.sgm = census.sgm;
+        m.cost = f6d::stereo::DisparityPriorCost<f6d::stereo::CensusCost>(census.cost);
+        m.road = road_params;
+        sgm.emplace<Pipeline<SgmPriorConfig>>(build(SgmPriorConfig(), m));
+      } else if (o.ground_warp) {
+        f6d::DenseStereoTraits<SgmWarpConfig::DenseStereo>::Params m;
+        m.sgm = census.sgm;
+        m.cost = census.cost;
+        m.road = road_params;
+        sgm.emplace<Pipeline<SgmWarpConfig>>(build(SgmWarpConfig(), m));
+      } else {
+        sgm.emplace<Pipeline<SgmConfig>>(build(SgmConfig(), census));
+      }
     }
-    acc_params.ground = sgm_params.ground;
-    std::unique_ptr<f6d::StereoPipeline<SgmConfig>> sgm;
-    std::unique_ptr<f6d::StereoPipeline<AccurateConfig>> acc;
-    std::unique_ptr<f6d::StereoPipeline<ZssdConfig>> zssd;
-    if (o.sgm && o.accurate)
-      acc = std::make_unique<f6d::StereoPipeline<AccurateConfig>>(rect, acc_params);
-    else if (o.sgm)
-      sgm = std::make_unique<f6d::StereoPipeline<SgmConfig>>(rect, sgm_params);
-    if (o.zssd) zssd = std::make_unique<f6d::StereoPipeline<ZssdConfig>>(rect, zssd_params);
-    if (o.ground_shear && !sgm)
-      usageError("--ground-shear: needs the census SGM (--params fisheye or default)");
+    std::unique_ptr<Pipeline<ZssdConfig>> zssd;
+    if (o.zssd) zssd = std::make_unique<Pipeline<ZssdConfig>>(rect, zssd_params);
+    const bool have_sgm = sgm.index() != 0;
+    // Calls f with the SGM pipeline, whichever type it is.
+    auto withSgm = [&](auto&& f) {
+      std::visit(
+          [&](auto& pipe) {
+            if constexpr (!std::is_same_v<std::decay_t<decltype(pipe)>, std::monostate>) f(pipe);
+          },
+          sgm);
+    };
 
     const auto geometry = rect.geometry();
-    const f6d::stereo::DisparityRange& range = sgm   ? sgm->disparityRange()
-                                               : acc ? acc->disparityRange()
-                                                     : zssd->disparityRange();
+    const f6d::stereo::DisparityRange* range_ptr = zssd ? &zssd->disparityRange() : nullptr;
+    withSgm([&](auto& pipe) { range_ptr = &pipe.disparityRange(); });
+    const f6d::stereo::DisparityRange& range = *range_ptr;
     std::printf(
         "f6d-eval-synthetic: fisheye %dx%d (f = %.0f px, b = %.2f m) -> cylindrical %dx%d "
         "(%.0f x %.0f deg, fu = %.1f px, fv = %.1f px); disparities per column %d..%d (min "
@@ -475,8 +527,7 @@ int main(int argc, char** argv) {
     Timing t_sgm, t_zssd;
     f6d::StereoFrameResult res;
     f6d::Image<std::uint8_t> select(rect.size());
-    if (sgm) sgm->prepareResult(res);
-    if (acc) acc->prepareResult(res);
+    withSgm([&](auto& pipe) { pipe.prepareResult(res); });
     if (zssd) zssd->prepareResult(res);
 
     for (double seed_d : o.seeds) {
@@ -569,8 +620,7 @@ int main(int argc, char** argv) {
                 100 * s[0].disparity.density(), s[0].disparity.meanAbs(), 100 * s[1].depth.mean(),
                 100 * s[1].depth.median(), s[1].depth.matched(), res.timings.total_ms);
         };
-        if (sgm) run(*sgm, eval_sgm, t_sgm, "sgm");
-        if (acc) run(*acc, eval_sgm, t_sgm, "sgm");
+        withSgm([&](auto& pipe) { run(pipe, eval_sgm, t_sgm, "sgm"); });
         if (zssd) run(*zssd, eval_zssd, t_zssd, "zssd");
       }
     }
@@ -592,7 +642,7 @@ int main(int argc, char** argv) {
                                            : "default") +
                        "\"" + ",\"depth_band_m\":[" + num(o.depth_min) + "," + num(o.depth_max) +
                        "]" + ",\"seeds\":" + listJson(o.seeds) + ",\"times\":" + listJson(o.times);
-    if (sgm || acc) {
+    if (have_sgm) {
       printBands("sgm", eval_sgm.scores());
       std::printf("      timings (mean per frame): %s\n", t_sgm.str().c_str());
       json += ",\"sgm\":{\"bands\":" + bandsJson(eval_sgm.scores()) +

@@ -29,21 +29,26 @@
 #include "f6d/camera/rectified_stereo.hpp"
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/io/cloud_ply.hpp"
 #include "f6d/io/image_io.hpp"
 #include "f6d/io/ply.hpp"
 #include "f6d/io/rig_file.hpp"
 #include "f6d/pipeline/presets.hpp"
+#include "f6d/pipeline/road_aligned.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
 #include "f6d/pipeline/triangulation.hpp"
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/census_gradient.hpp"
 #include "f6d/stereo/cost/cross_aggregation.hpp"
+#include "f6d/stereo/cost/disparity_prior.hpp"
 #include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/stereo/disparity.hpp"
 #include "f6d/stereo/hierarchical_zssd.hpp"
 #include "f6d/stereo/sgm.hpp"
 #include "f6d/viz/colormap.hpp"
+#include "f6d/viz/disparity.hpp"
 #include "f6d/viz/draw.hpp"
+#include "tool_args.hpp"
 
 using namespace f6d;
 using namespace f6d::stereo;
@@ -72,12 +77,12 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
                            range follows from it and the geometry; --dmax caps it
   --ground-warp            SGM relative to the road: the right image warped by the disparity
                            of the rig's road plane (vehicle frame y = 0), matched, and the
-                           road's disparity added back (StereoPipeline::Params::ground_warp)
+                           road's disparity added back (f6d::RoadAligned<SGM>)
   --ground-prior L         with --ground-warp: each frame matched twice, the road plane fitted
                            to the first pass and its disparity favoured by up to L in the
-                           second (StereoPipeline::Params::ground_prior; census costs)
+                           second (RoadAligned with a DisparityPriorCost; census costs)
   --census-lens-step S     census window rows spaced by S lens pixels, per column
-                           (StereoPipeline::Params::census_lens_step; census costs)
+                           (CensusParams::lens_step; census costs)
   --ply-frame F            rectified (default: x right, y down, z forward) or vehicle (the
                            rig's mounting: x left, y up, z forward)
   With a rig and no --preset the fisheye parameters are used (census center-symmetric 11x11,
@@ -175,25 +180,7 @@ void fisheyePreset(Options& o) {
   o.zssd.window = presets::rectifiedFisheyeZssd().window;
 }
 
-[[noreturn]] void usageError(const std::string& msg) {
-  std::fprintf(stderr, "f6d-stereo: %s\n%s", msg.c_str(), kUsage);
-  std::exit(2);
-}
-
-int toInt(const char* opt, const char* v) {
-  char* end = nullptr;
-  const long x = std::strtol(v, &end, 10);
-  if (!end || *end != '\0' || end == v)
-    usageError(std::string(opt) + ": not an integer: '" + v + "'");
-  return int(x);
-}
-double toDouble(const char* opt, const char* v) {
-  char* end = nullptr;
-  const double x = std::strtod(v, &end);
-  if (!end || *end != '\0' || end == v)
-    usageError(std::string(opt) + ": not a number: '" + v + "'");
-  return x;
-}
+const f6d::tools::CommandLine kCli("f6d-stereo", kUsage);
 
 Options parse(int argc, char** argv) {
   Options o;
@@ -208,25 +195,21 @@ Options parse(int argc, char** argv) {
   int positional = 0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 >= argc) usageError(a + " needs a value");
-      return argv[++i];
-    };
+    auto value = [&] { return kCli.value(a, argc, argv, i); };
     if (a == "-h" || a == "--help") {
-      std::fputs(kUsage, stdout);
-      std::exit(0);
+      kCli.printUsage();
     } else if (a == "-o" || a == "--out") {
       o.out = value();
     } else if (a == "--matcher") {
       o.matcher = value();
       if (o.matcher != "sgm" && o.matcher != "zssd")
-        usageError("--matcher: unknown matcher '" + o.matcher + "' (sgm or zssd)");
+        kCli.usageError("--matcher: unknown matcher '" + o.matcher + "' (sgm or zssd)");
     } else if (a == "--cost") {
       o.cost = value();
       if (o.cost != "census" && o.cost != "census-cs" && o.cost != "census-mean" &&
           o.cost != "census+gradient" && o.cost != "census+gradient+xagg" && o.cost != "mi" &&
           o.cost != "census+mi")
-        usageError("--cost: unknown cost '" + o.cost + "'");
+        kCli.usageError("--cost: unknown cost '" + o.cost + "'");
     } else if (a == "--preset") {
       const std::string pr = value();
       if (pr == "accurate") {
@@ -240,17 +223,17 @@ Options parse(int argc, char** argv) {
         o.paths = 8;
         o.sgm = SgmParams();
       } else {
-        usageError("--preset: accurate or fast");
+        kCli.usageError("--preset: accurate or fast");
       }
     } else if (a == "--window") {
       const std::string v = value();
       if (std::sscanf(v.c_str(), "%dx%d", &o.window_w, &o.window_h) != 2)
-        usageError("--window: expected WxH, got '" + v + "'");
+        kCli.usageError("--window: expected WxH, got '" + v + "'");
     } else if (a == "--census-step") {
       const std::string v = value();
       if (std::sscanf(v.c_str(), "%dx%d", &o.step_x, &o.step_y) != 2 || o.step_x < 1 ||
           o.step_y < 1)
-        usageError("--census-step: expected XxY with X, Y >= 1, got '" + v + "'");
+        kCli.usageError("--census-step: expected XxY with X, Y >= 1, got '" + v + "'");
     } else if (a == "--xagg") {
       const std::string v = value();
       CrossAggregationParams& x = o.xagg;
@@ -258,60 +241,62 @@ Options parse(int argc, char** argv) {
       const int got = std::sscanf(v.c_str(), "%d,%d,%d,%d,%d,%d", &x.l1, &x.l2, &x.tau1, &x.tau2,
                                   &x.iterations, &x.vertical_l1);
       if (got != 5 && got != 6)
-        usageError("--xagg: expected L1,L2,TAU1,TAU2,ITERATIONS[,VERTICAL_L1], got '" + v + "'");
+        kCli.usageError("--xagg: expected L1,L2,TAU1,TAU2,ITERATIONS[,VERTICAL_L1], got '" + v +
+                        "'");
       try {
         x.validate();
       } catch (const Error& e) {
-        usageError(std::string("--xagg: ") + e.what());
+        kCli.usageError(std::string("--xagg: ") + e.what());
       }
     } else if (a == "--paths") {
-      o.paths = toInt("--paths", value());
-      if (o.paths != 4 && o.paths != 8 && o.paths != 16) usageError("--paths: 4, 8 or 16");
+      o.paths = kCli.toInt("--paths", value());
+      if (o.paths != 4 && o.paths != 8 && o.paths != 16) kCli.usageError("--paths: 4, 8 or 16");
     } else if (a == "--dmin") {
-      o.dmin = toInt("--dmin", value());
+      o.dmin = kCli.toInt("--dmin", value());
       o.dmin_set = true;
     } else if (a == "--dmax") {
-      o.dmax = toInt("--dmax", value());
+      o.dmax = kCli.toInt("--dmax", value());
       o.dmax_set = true;
     } else if (a == "--p1") {
-      o.sgm.p1 = toInt("--p1", value());
+      o.sgm.p1 = kCli.toInt("--p1", value());
       o.p1_set = true;
     } else if (a == "--p2") {
-      o.sgm.p2 = toInt("--p2", value());
+      o.sgm.p2 = kCli.toInt("--p2", value());
       o.p2_set = true;
     } else if (a == "--p2-gradient") {
-      o.sgm.p2_gradient = toInt("--p2-gradient", value());
+      o.sgm.p2_gradient = kCli.toInt("--p2-gradient", value());
     } else if (a == "--uniqueness") {
-      o.sgm.uniqueness = toInt("--uniqueness", value());
+      o.sgm.uniqueness = kCli.toInt("--uniqueness", value());
     } else if (a == "--lr") {
-      o.sgm.lr_max_diff = float(toDouble("--lr", value()));
+      o.sgm.post.lr_max_diff = float(kCli.toDouble("--lr", value()));
     } else if (a == "--speckle") {
-      o.sgm.speckle_size = toInt("--speckle", value());
+      o.sgm.post.speckle_size = kCli.toInt("--speckle", value());
     } else if (a == "--speckle-diff") {
-      o.sgm.speckle_diff = int(toDouble("--speckle-diff", value()) * kDisparityScale + 0.5);
+      o.sgm.post.speckle_diff =
+          int(kCli.toDouble("--speckle-diff", value()) * kDisparityScale + 0.5);
     } else if (a == "--median") {
-      o.sgm.median = true;
+      o.sgm.post.median = true;
     } else if (a == "--fill") {
-      o.sgm.fill_holes = true;
+      o.sgm.post.fill_holes = true;
     } else if (a == "--no-fill") {
-      o.sgm.fill_holes = false;
+      o.sgm.post.fill_holes = false;
     } else if (a == "--fill-mismatch") {
       const std::string v = value();
       const std::string kind = v.substr(0, v.find(','));
       if (kind == "median") {
-        o.sgm.fill.mismatch = f6d::stereo::MismatchFill::kMedian;
+        o.sgm.post.fill.mismatch = f6d::stereo::MismatchFill::kMedian;
       } else if (kind == "similar") {
-        o.sgm.fill.mismatch = f6d::stereo::MismatchFill::kSimilarIntensity;
+        o.sgm.post.fill.mismatch = f6d::stereo::MismatchFill::kSimilarIntensity;
       } else {
-        usageError("--fill-mismatch: median or similar[,T], got '" + v + "'");
+        kCli.usageError("--fill-mismatch: median or similar[,T], got '" + v + "'");
       }
       if (v.find(',') != std::string::npos)
-        o.sgm.fill.intensity_tolerance =
-            toInt("--fill-mismatch", v.substr(v.find(',') + 1).c_str());
+        o.sgm.post.fill.intensity_tolerance =
+            kCli.toInt("--fill-mismatch", v.substr(v.find(',') + 1).c_str());
     } else if (a == "--voting") {
-      o.sgm.region_voting = true;
+      o.sgm.post.region_voting = true;
     } else if (a == "--no-voting") {
-      o.sgm.region_voting = false;
+      o.sgm.post.region_voting = false;
     } else if (a == "--subpixel") {
       const std::string m = value();
       if (m == "parabola")
@@ -321,9 +306,9 @@ Options parse(int argc, char** argv) {
       else if (m == "none")
         o.sgm.subpixel = SubpixelMethod::None;
       else
-        usageError("--subpixel: parabola, equiangular or none");
+        kCli.usageError("--subpixel: parabola, equiangular or none");
     } else if (a == "--threads") {
-      o.threads = toInt("--threads", value());
+      o.threads = kCli.toInt("--threads", value());
     } else if (a == "--right-out") {
       o.right_out = value();
     } else if (a == "--rig") {
@@ -336,18 +321,18 @@ Options parse(int argc, char** argv) {
     } else if (a == "--rectify") {
       o.rectify = value();
       if (o.rectify != "cylindrical" && o.rectify != "planar")
-        usageError("--rectify: cylindrical or planar, got '" + o.rectify + "'");
+        kCli.usageError("--rectify: cylindrical or planar, got '" + o.rectify + "'");
     } else if (a == "--size") {
       const std::string v = value();
       if (std::sscanf(v.c_str(), "%dx%d", &o.rect_size.width, &o.rect_size.height) != 2 ||
           o.rect_size.width <= 0 || o.rect_size.height <= 0)
-        usageError("--size: expected WxH with positive W and H, got '" + v + "'");
+        kCli.usageError("--size: expected WxH with positive W and H, got '" + v + "'");
     } else if (a == "--hfov") {
-      o.hfov = toDouble("--hfov", value());
+      o.hfov = kCli.toDouble("--hfov", value());
     } else if (a == "--vfov") {
-      o.vfov = toDouble("--vfov", value());
+      o.vfov = kCli.toDouble("--vfov", value());
     } else if (a == "--min-distance") {
-      o.min_distance = toDouble("--min-distance", value());
+      o.min_distance = kCli.toDouble("--min-distance", value());
     } else if (a == "--ground-warp") {
       o.ground_warp = true;
     } else if (a == "--ground-prior") {
@@ -355,19 +340,19 @@ Options parse(int argc, char** argv) {
       char* end = nullptr;
       const long l = std::strtol(v.c_str(), &end, 10);
       if (v.empty() || *end != '\0' || l < 1 || l > 255)
-        usageError("--ground-prior: expected an integer in [1, 255], got '" + v + "'");
+        kCli.usageError("--ground-prior: expected an integer in [1, 255], got '" + v + "'");
       o.ground_prior = int(l);
     } else if (a == "--census-lens-step") {
       const std::string v = value();
       char* end = nullptr;
       const double d = std::strtod(v.c_str(), &end);
       if (v.empty() || *end != '\0' || !(d > 0.0) || !(d <= 16.0))
-        usageError("--census-lens-step: expected a number in (0, 16], got '" + v + "'");
+        kCli.usageError("--census-lens-step: expected a number in (0, 16], got '" + v + "'");
       o.lens_step = d;
     } else if (a == "--ply-frame") {
       o.ply_frame = value();
       if (o.ply_frame != "rectified" && o.ply_frame != "vehicle")
-        usageError("--ply-frame: rectified or vehicle, got '" + o.ply_frame + "'");
+        kCli.usageError("--ply-frame: rectified or vehicle, got '" + o.ply_frame + "'");
     } else if (a == "--ply") {
       o.ply = value();
     } else if (a == "--no-ply") {
@@ -375,68 +360,73 @@ Options parse(int argc, char** argv) {
     } else if (a == "--ascii") {
       o.ascii = true;
     } else if (a == "--focal") {
-      o.focal = toDouble("--focal", value());
+      o.focal = kCli.toDouble("--focal", value());
     } else if (a == "--baseline") {
-      o.baseline = toDouble("--baseline", value());
+      o.baseline = kCli.toDouble("--baseline", value());
     } else if (a == "--cx") {
-      o.cx = toDouble("--cx", value());
+      o.cx = kCli.toDouble("--cx", value());
     } else if (a == "--cy") {
-      o.cy = toDouble("--cy", value());
+      o.cy = kCli.toDouble("--cy", value());
     } else if (a == "--max-range") {
-      o.max_range = toDouble("--max-range", value());
-      if (!(o.max_range > 0.0)) usageError("--max-range: must be > 0");
+      o.max_range = kCli.toDouble("--max-range", value());
+      if (!(o.max_range > 0.0)) kCli.usageError("--max-range: must be > 0");
     } else if (a == "--zssd-window") {
-      o.zssd.window = toInt("--zssd-window", value());
+      o.zssd.window = kCli.toInt("--zssd-window", value());
     } else if (a == "--zssd-levels") {
-      o.zssd.levels = toInt("--zssd-levels", value());
+      o.zssd.levels = kCli.toInt("--zssd-levels", value());
     } else if (a == "--quiet") {
       o.quiet = true;
     } else if (!a.empty() && a[0] == '-') {
-      usageError("unknown option '" + a + "'");
+      kCli.usageError("unknown option '" + a + "'");
     } else {
       if (positional == 0)
         o.left = a;
       else if (positional == 1)
         o.right = a;
       else
-        usageError("too many arguments ('" + a + "')");
+        kCli.usageError("too many arguments ('" + a + "')");
       ++positional;
     }
   }
-  if (positional != 2) usageError("need LEFT and RIGHT images");
+  if (positional != 2) kCli.usageError("need LEFT and RIGHT images");
   const int rigs = int(!o.rig.empty()) + int(!o.opencv_rig.empty()) + int(!o.ros_left.empty());
-  if (rigs > 1) usageError("give one of --rig, --opencv-rig and --ros-info");
+  if (rigs > 1) kCli.usageError("give one of --rig, --opencv-rig and --ros-info");
   if (o.rigMode()) {
     if (o.focal != 0.0 || o.baseline != 0.0)
-      usageError("--focal/--baseline are for rectified pairs; with a rig the geometry is known");
-    if (o.dmin_set) usageError("--dmin: with a rig the range starts at 0 (see --min-distance)");
+      kCli.usageError(
+          "--focal/--baseline are for rectified pairs; with a rig the geometry is known");
+    if (o.dmin_set)
+      kCli.usageError("--dmin: with a rig the range starts at 0 (see --min-distance)");
     if (o.cost == "mi" || o.cost == "census+mi")
-      usageError("--cost " + o.cost +
-                 ": with a rig use census, census-cs, census-mean or "
-                 "census+gradient");
-    if (o.paths == 4) usageError("--paths 4: with a rig use 8 or 16");
-    if (o.ground_warp && o.matcher == "zssd") usageError("--ground-warp: needs --matcher sgm");
-    if (o.ground_prior > 0 && !o.ground_warp) usageError("--ground-prior: needs --ground-warp");
+      kCli.usageError("--cost " + o.cost +
+                      ": with a rig use census, census-cs, census-mean or "
+                      "census+gradient");
+    if (o.paths == 4) kCli.usageError("--paths 4: with a rig use 8 or 16");
+    if (o.ground_warp && o.matcher == "zssd") kCli.usageError("--ground-warp: needs --matcher sgm");
+    if (o.ground_prior > 0 && !o.ground_warp)
+      kCli.usageError("--ground-prior: needs --ground-warp");
     if ((o.ground_prior > 0 || o.lens_step > 0.0) &&
         (o.matcher == "zssd" || o.cost.rfind("census+gradient", 0) == 0))
-      usageError(
+      kCli.usageError(
           "--ground-prior and --census-lens-step: need --matcher sgm with --cost census, "
           "census-cs or census-mean");
   } else {
     if (o.ground_prior > 0 || o.lens_step > 0.0)
-      usageError("--ground-prior and --census-lens-step need a rig");
+      kCli.usageError("--ground-prior and --census-lens-step need a rig");
     if (o.ground_warp)
-      usageError("--ground-warp needs a rig (the road plane is the rig's vehicle frame y = 0)");
+      kCli.usageError(
+          "--ground-warp needs a rig (the road plane is the rig's vehicle frame y = 0)");
     if (o.rectify != "cylindrical" || o.ply_frame != "rectified")
-      usageError("--rectify and --ply-frame need a rig (--rig, --opencv-rig or --ros-info)");
+      kCli.usageError("--rectify and --ply-frame need a rig (--rig, --opencv-rig or --ros-info)");
     if ((o.focal != 0.0) != (o.baseline != 0.0))
-      usageError("--focal and --baseline go together (the cloud of a rectified pair needs both)");
+      kCli.usageError(
+          "--focal and --baseline go together (the cloud of a rectified pair needs both)");
     if (!o.ply.empty() && o.focal == 0.0)
-      usageError("--ply without a rig needs --focal F and --baseline B");
+      kCli.usageError("--ply without a rig needs --focal F and --baseline B");
   }
   if (o.matcher == "zssd" && !o.right_out.empty())
-    usageError("--right-out: only with --matcher sgm");
-  o.sgm.voting_support = o.xagg;
+    kCli.usageError("--right-out: only with --matcher sgm");
+  o.sgm.post.voting_support = o.xagg;
   return o;
 }
 
@@ -578,9 +568,6 @@ void runPipeline(const Options& o, const StereoRig<typename Config::Camera>& rig
   p.range.min_distance = o.min_distance;
   p.range.max_disparities = o.dmax_set ? o.dmax : 0;
   p.matcher = mp;
-  p.ground_warp = o.ground_warp;
-  p.ground_prior = o.ground_prior;
-  p.census_lens_step = o.lens_step;
   p.triangulation.max_range = float(o.max_range);
   Pipeline pipeline(rig, p);
   StereoFrameResult res;
@@ -618,13 +605,36 @@ void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Image<std::ui
     runPipeline<ToolConfig<Cam, Virt, HierarchicalZssd>>(o, rig, l, r, o.zssd, out, ri);
     return;
   }
+  // One pipeline type per combination the options offer: the road options choose the matcher
+  // (RoadAligned<SGM>, its cost wrapped in a DisparityPriorCost for --ground-prior).
   auto sgm = [&](auto cost) {
     auto withPaths = [&](auto paths) {
-      using Matcher = SemiGlobalMatcher<decltype(cost), decltype(paths)::value>;
-      typename DenseStereoTraits<Matcher>::Params mp;
-      mp.sgm = o.sgm;
-      mp.cost = cost;
-      runPipeline<ToolConfig<Cam, Virt, Matcher>>(o, rig, l, r, mp, out, ri);
+      using Cost = decltype(cost);
+      constexpr int kPaths = decltype(paths)::value;
+      using Matcher = SemiGlobalMatcher<Cost, kPaths>;
+      if constexpr (std::is_same_v<Cost, CensusCost>) {  // parse() allows the prior for census
+        if (o.ground_prior > 0) {
+          using Road = RoadAligned<SemiGlobalMatcher<DisparityPriorCost<Cost>, kPaths>>;
+          typename DenseStereoTraits<Road>::Params mp;
+          mp.sgm = o.sgm;
+          mp.cost = DisparityPriorCost<Cost>(cost);
+          mp.road.prior_weight = o.ground_prior;
+          runPipeline<ToolConfig<Cam, Virt, Road>>(o, rig, l, r, mp, out, ri);
+          return;
+        }
+      }
+      if (o.ground_warp) {
+        using Road = RoadAligned<Matcher>;
+        typename DenseStereoTraits<Road>::Params mp;
+        mp.sgm = o.sgm;
+        mp.cost = cost;
+        runPipeline<ToolConfig<Cam, Virt, Road>>(o, rig, l, r, mp, out, ri);
+      } else {
+        typename DenseStereoTraits<Matcher>::Params mp;
+        mp.sgm = o.sgm;
+        mp.cost = cost;
+        runPipeline<ToolConfig<Cam, Virt, Matcher>>(o, rig, l, r, mp, out, ri);
+      }
     };
     if (o.paths == 8)
       withPaths(std::integral_constant<int, 8>());
@@ -640,7 +650,9 @@ void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Image<std::ui
     gp.census = censusParams(o);
     sgm(CrossAggregatedCost<CensusGradientCost>(o.xagg, CensusGradientCost(gp)));
   } else {
-    sgm(CensusCost(censusParams(o)));
+    CensusParams cp = censusParams(o);
+    cp.lens_step = o.lens_step;
+    sgm(CensusCost(cp));
   }
 }
 
@@ -691,7 +703,7 @@ int main(int argc, char** argv) {
     io::writePfm(o.out + ".pfm", std::as_const(f).view());
     written.push_back(o.out + ".pfm");
     Image<Rgb8> c;
-    colorizeDisparity(out.d, out.vis_dmin, out.vis_dmax, c);
+    viz::colorizeDisparity(out.d, out.vis_dmin, out.vis_dmax, c);
     io::writeImage(o.out + ".png", std::as_const(c).view());
     written.push_back(o.out + ".png");
     if (o.rigMode()) {

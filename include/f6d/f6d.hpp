@@ -1,12 +1,19 @@
 #pragma once
 /// @file
-/// @brief Umbrella header: every core module of fisheye6d (Eigen 3.4 and the standard library
-/// only). Image file I/O is separate: f6d/io/image_io.hpp (target f6d::io, needs stb).
+/// @brief Umbrella header: every production module of fisheye6d that needs nothing beyond
+/// Eigen 3.4 and the standard library (CMake target f6d::f6d).
+///
+/// Not included, because they need further libraries or are not production code:
+/// - f6d/io/image_io.hpp: image files (target f6d::io, needs the stb headers);
+/// - f6d/io/rig_file.hpp: rig files (target f6d::yaml, needs yaml-cpp);
+/// - f6d/sim.hpp: the simulator (rendered scenes with exact ground truth) and the scoring
+///   against it (f6d/eval/synthetic_eval.hpp).
 
 #include "f6d/core/atomic_file.hpp"
 #include "f6d/core/error.hpp"
 #include "f6d/core/memory.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/core/simd.hpp"
 
 #include "f6d/image/convert.hpp"
 #include "f6d/image/filter.hpp"
@@ -23,12 +30,31 @@
 #include "f6d/camera/rectified_stereo.hpp"
 #include "f6d/camera/stereo_rig.hpp"
 
+#include "f6d/rectify/rectification.hpp"
+#include "f6d/rectify/remap.hpp"
+
+#include "f6d/stereo/cost/census.hpp"
+#include "f6d/stereo/cost/census_gradient.hpp"
+#include "f6d/stereo/cost/concept.hpp"
+#include "f6d/stereo/cost/cross_aggregation.hpp"
+#include "f6d/stereo/cost/mutual_information.hpp"
+#include "f6d/stereo/cost/zssd.hpp"
+#include "f6d/stereo/disparity.hpp"
+#include "f6d/stereo/hierarchical_zssd.hpp"
+#include "f6d/stereo/postprocess.hpp"
+#include "f6d/stereo/sgm.hpp"
+
+#include "f6d/pipeline/dense_stereo.hpp"
+#include "f6d/pipeline/ground_plane.hpp"
+#include "f6d/pipeline/presets.hpp"
+#include "f6d/pipeline/stereo_pipeline.hpp"
+#include "f6d/pipeline/triangulation.hpp"
+
+#include "f6d/eval/disparity_eval.hpp"
+
+#include "f6d/io/cloud_ply.hpp"
 #include "f6d/io/ply.hpp"
 
-#include "f6d/sim/renderer.hpp"
-#include "f6d/sim/rig.hpp"
-#include "f6d/sim/scene.hpp"
-#include "f6d/sim/scenes.hpp"
-#include "f6d/sim/texture.hpp"
-
 #include "f6d/viz/colormap.hpp"
+#include "f6d/viz/disparity.hpp"
+#include "f6d/viz/draw.hpp"

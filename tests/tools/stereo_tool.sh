@@ -11,6 +11,8 @@
 #       synthetic  f6d-eval-synthetic --dump: its rectified pair through f6d-stereo, scored by
 #                  f6d-eval-stereo against the dumped 16-bit ground truth, agrees with its own
 #                  score
+#       isa        F6D_ISA forces the instruction set: every one this CPU has gives the same
+#                  disparity file as the default choice; an unknown one is an error
 # Exit 0 pass, 1 fail, 77 skipped (data missing).
 set -u
 case_name=$1 bin=$2 data=$3 work=$4
@@ -181,6 +183,20 @@ synthetic)
   expect 2 "fill-mismatch: median or similar" "$bin/f6d-eval-synthetic" --fill-mismatch bogus
   expect 2 "fill-mismatch: median or similar" "$S" a.png b.png --fill-mismatch bogus
   echo "ok: bad-1 census $own, road-slanted windows $shear, accurate filled $acc"
+  ;;
+isa)
+  [ -f "$mb/im2.png" ] || { echo "skipped: $mb missing"; exit 77; }
+  F6D_ISA=avx1024 expect 1 "F6D_ISA" "$S" "$mb/im2.png" "$mb/im6.png" -o bogus --dmax 32
+  "$S" "$mb/im2.png" "$mb/im6.png" -o default --dmax 32 >/dev/null || fail "default run"
+  for isa in scalar sse2 avx2 avx512; do
+    if ! F6D_ISA=$isa "$S" "$mb/im2.png" "$mb/im6.png" -o "$isa" --dmax 32 >/dev/null 2>err.txt; then
+      grep -q "does not support" err.txt || fail "F6D_ISA=$isa: $(head -c 300 err.txt)"
+      echo "ok: $isa not supported by this CPU: $(head -n 1 err.txt)"
+      continue
+    fi
+    cmp -s default.pfm "$isa.pfm" || fail "F6D_ISA=$isa gives a different disparity"
+    echo "ok: F6D_ISA=$isa bit-identical to the default choice"
+  done
   ;;
 *)
   fail "unknown case '$case_name'"

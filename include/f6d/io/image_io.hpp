@@ -20,7 +20,7 @@
 /// Writing (format chosen by the extension, case-insensitive)
 /// - .png: uint8, uint16, Rgb8, Rgb16 (8-bit by stb_image_write; 16-bit PNG written by f6d:
 ///   IHDR bit depth 16, filter 0 on every row, zlib by stb's stbi_zlib_compress); .jpg/.jpeg:
-///   uint8, Rgb8, baseline JFIF by f6d's encoder (jpeg_encoder.hpp: gray or YCbCr 4:4:4,
+///   uint8, Rgb8, baseline JFIF by f6d's encoder (io/detail/jpeg_encoder.hpp: gray or YCbCr 4:4:4,
 ///   per-image optimised Huffman tables; quality 95 by default, 1..100 with the quality
 ///   overload); .pgm: uint8, uint16; .ppm: Rgb8, Rgb16;
 ///   .pnm: any of these four (P5/P6; 16-bit samples big-endian, maxval 65535); .pfm: float,
@@ -70,8 +70,8 @@
 #include "f6d/core/error.hpp"
 #include "f6d/image/convert.hpp"
 #include "f6d/image/image.hpp"
-#include "f6d/io/image_formats.hpp"
-#include "f6d/io/jpeg_encoder.hpp"
+#include "f6d/io/detail/image_formats.hpp"
+#include "f6d/io/detail/jpeg_encoder.hpp"
 
 #if !defined(F6D_IO_EXTERNAL_STB)
 #define STB_IMAGE_STATIC

@@ -1,8 +1,8 @@
 #pragma once
 /// @file
 /// @brief The disparity a flat road would have in a rectified pair, and its gradient: the
-/// prior that ground-slanted matching windows use (CensusCost::setRightShear) and the
-/// reference of road / obstacle separation.
+/// reference that the road-aligned matcher (road_aligned.hpp: warp, sheared census windows,
+/// road prior) and road / obstacle separation use.
 ///
 /// The road is the plane n . p = c in the vehicle frame (StereoRig: x left, y up, z forward,
 /// origin on the road below the left camera; default n = (0, 1, 0), c = 0). For a pixel

@@ -19,9 +19,12 @@
 #include "f6d/camera/equidistant.hpp"
 #include "f6d/camera/pinhole.hpp"
 #include "f6d/pipeline/dense_stereo.hpp"
+#include "f6d/pipeline/road_aligned.hpp"
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/census_gradient.hpp"
 #include "f6d/stereo/cost/cross_aggregation.hpp"
+#include "f6d/stereo/cost/disparity_prior.hpp"
+#include "f6d/stereo/cost/sheared_census.hpp"
 #include "f6d/stereo/hierarchical_zssd.hpp"
 #include "f6d/stereo/sgm.hpp"
 
@@ -29,6 +32,16 @@ namespace f6d::presets {
 
 /// SGM with census and 8 paths, the pipeline's global matcher.
 using CensusSgm8 = stereo::SemiGlobalMatcher<stereo::CensusCost, 8>;
+
+/// SGM with census relative to the road (RoadAligned: the right descriptors shifted by the
+/// road's disparity, the residual matched).
+using RoadCensusSgm8 = RoadAligned<CensusSgm8>;
+/// The same with the road plane fitted per frame and its disparity favoured in a second pass.
+using RoadPriorCensusSgm8 =
+    RoadAligned<stereo::SemiGlobalMatcher<stereo::DisparityPriorCost<stereo::CensusCost>, 8>>;
+/// SGM with census windows sheared by the road's disparity gradient (RoadAligned shears
+/// instead of warping when its cost is a ShearedCensusCost).
+using RoadShearedCensusSgm8 = RoadAligned<stereo::SemiGlobalMatcher<stereo::ShearedCensusCost, 8>>;
 
 /// The `accurate` matcher (docs/stereo.md, f6d-stereo --preset accurate): census 9x7 +
 /// gradient averaged over cross supports, 16 paths.
@@ -45,12 +58,12 @@ inline stereo::SgmParams accurateSgmParams() {
   p.p2 = 120;
   p.p2_gradient = 20;
   p.uniqueness = 10;
-  p.lr_max_diff = 0.5f;
-  p.speckle_size = 100;
-  p.median = true;
-  p.fill_holes = true;
-  p.fill.mismatch = stereo::MismatchFill::kSimilarIntensity;
-  p.fill.intensity_tolerance = 8;
+  p.post.lr_max_diff = 0.5f;
+  p.post.speckle_size = 100;
+  p.post.median = true;
+  p.post.fill_holes = true;
+  p.post.fill.mismatch = stereo::MismatchFill::kSimilarIntensity;
+  p.post.fill.intensity_tolerance = 8;
   return p;
 }
 
@@ -68,12 +81,20 @@ struct CylindricalSgm {
   using Virtual = Cylindrical<double>;
   using DenseStereo = CensusSgm8;
 };
-/// Equidistant fisheye -> cylinder -> the `accurate` SGM (not real time: 360 against 138 ms for
-/// CylindricalSgm per 1628 x 400 frame with 2 threads, native build).
+/// Equidistant fisheye -> cylinder -> the `accurate` SGM (more accurate than CylindricalSgm and
+/// not real time; timings in docs/pipeline.md).
 struct CylindricalAccurateSgm {
   using Camera = Equidistant<double>;
   using Virtual = Cylindrical<double>;
   using DenseStereo = AccurateSgm16;
+};
+/// Equidistant fisheye -> cylinder -> census SGM relative to the road plane fitted to every
+/// frame, favoured where the image does not tell (f6d-demo's "road" pipeline; parameters:
+/// rectifiedFisheyeRoadSgm()).
+struct CylindricalRoadSgm {
+  using Camera = Equidistant<double>;
+  using Virtual = Cylindrical<double>;
+  using DenseStereo = RoadPriorCensusSgm8;
 };
 /// Equidistant fisheye -> cylinder -> hierarchical ZSSD (the paper's local method, 5.1).
 struct CylindricalZssd {
@@ -98,7 +119,22 @@ inline DenseStereoTraits<CensusSgm8>::Params rectifiedFisheyeSgm() {
   p.cost = stereo::CensusCost(c);
   p.sgm.p1 = 16;
   p.sgm.p2 = 190;
-  p.sgm.median = true;
+  p.sgm.post.median = true;
+  return p;
+}
+
+/// rectifiedFisheyeSgm() relative to the road: census rows at the lens's resolution
+/// (CensusParams::lens_step 0.65), road prior weight 4, fit tolerance 8 px (for the full
+/// 1628 x 400 cylinder; scale it with the image width).
+inline DenseStereoTraits<RoadPriorCensusSgm8>::Params rectifiedFisheyeRoadSgm() {
+  const auto plain = rectifiedFisheyeSgm();
+  DenseStereoTraits<RoadPriorCensusSgm8>::Params p;
+  p.sgm = plain.sgm;
+  stereo::CensusParams c = plain.cost.params();
+  c.lens_step = 0.65;
+  p.cost = stereo::DisparityPriorCost<stereo::CensusCost>(stereo::CensusCost(c));
+  p.road.prior_weight = 4;
+  p.road.fit_tolerance = 8.0;
   return p;
 }
 

@@ -46,7 +46,6 @@
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/image/image.hpp"
-#include "f6d/io/ply.hpp"
 #include "f6d/stereo/disparity.hpp"
 
 namespace f6d {
@@ -110,28 +109,6 @@ struct PointCloud {
     return R_vehicle_rect * points[i].covarianceRect() * R_vehicle_rect.transpose();
   }
 };
-
-/// Frame of the coordinates written by cloudToPly().
-enum class CloudFrame { kRectified, kVehicle };
-
-/// @brief The cloud as PLY vertices (grey value; sigma_z = the standard deviation of the
-/// frame's z coordinate). `out` is resized.
-inline void cloudToPly(const PointCloud& cloud, CloudFrame frame, std::vector<io::PlyPoint>& out) {
-  out.resize(cloud.size());
-  const Eigen::RowVector3f rz = cloud.R_vehicle_rect.row(2);
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const CloudPoint& c = cloud.points[i];
-    io::PlyPoint& q = out[i];
-    q.grey = c.grey;
-    if (frame == CloudFrame::kRectified) {
-      q.p = c.p_rect;
-      q.sigma_z = std::sqrt(std::max(0.f, c.cov[5]));
-    } else {
-      q.p = c.p_vehicle;
-      q.sigma_z = std::sqrt(std::max(0.f, float(rz * c.covarianceRect() * rz.transpose())));
-    }
-  }
-}
 
 /// @brief Disparity map -> depth, range and point cloud, for a rectified geometry
 /// (f6d::CylindricalStereo or f6d::PinholeStereo, or any type with the same triangulate()).

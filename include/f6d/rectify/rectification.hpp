@@ -41,8 +41,9 @@
 ///
 /// Threading: construction builds both tables with f6d::parallelForRange (identical result
 /// for any thread count); afterwards the object is immutable and all const methods may be
-/// called concurrently. remap() splits rows over f6d::numThreads() threads and does not
-/// allocate.
+/// called concurrently (setIsa() excepted). remap() splits rows over f6d::numThreads() threads
+/// and does not allocate; its kernel is the map's instruction set isa() (f6d::bestIsa() unless
+/// given to the constructor or setIsa()), and the output is the same for every one.
 
 #include <algorithm>
 #include <array>
@@ -181,7 +182,12 @@ class RectificationMap {
   /// rig). Throws InvalidArgument for bad options (see RectificationOptions::validate), a rig
   /// with a zero baseline or an image smaller than 2x2 or larger than 32767x32767.
   explicit RectificationMap(const StereoRig<Camera>& rig, const RectificationOptions& options = {})
+      : RectificationMap(rig, options, bestIsa()) {}
+  /// As above, with the instruction set of remap() (throws InvalidArgument when this build or
+  /// CPU cannot run it).
+  RectificationMap(const StereoRig<Camera>& rig, const RectificationOptions& options, Isa isa)
       : rig_(rig), options_(options) {
+    setIsa(isa);
     const auto t0 = std::chrono::steady_clock::now();
     options.validate(!kCylindrical);
     const Size src = rig.image_size;
@@ -234,6 +240,15 @@ class RectificationMap {
   const Eigen::Isometry3d& T_vehicle_rect() const noexcept { return T_vehicle_rect_; }
 
   const RemapTable& table(StereoSide s) const noexcept { return tables_[index(s)]; }
+
+  /// The instruction set of remap() (both tables).
+  Isa isa() const noexcept { return tables_[0].isa(); }
+  /// Sets the instruction set of remap(); throws InvalidArgument when this build or CPU cannot
+  /// run it. Not to be called while another thread remaps with this map.
+  void setIsa(Isa isa) {
+    checkedIsa(isa, "RectificationMap::setIsa");
+    for (RemapTable& t : tables_) t.setIsa(isa);
+  }
   /// 255 where the rectified pixel has a source, 0 where remap writes the fill value.
   ImageView<const std::uint8_t> validMask(StereoSide s) const noexcept {
     return tables_[index(s)].validMask();
@@ -283,32 +298,43 @@ class RectificationMap {
         8);
   }
 
-  /// @brief Rectifies one image. Throws InvalidArgument when src is not the rig's image
-  /// size or dst not size(). `fill` is written where validMask(s) is 0.
+  /// @brief Rectifies one image with the kernel of `isa`. Throws InvalidArgument when src is
+  /// not the rig's image size, dst not size() or `isa` is not usable here. `fill` is written
+  /// where validMask(s) is 0.
+  void remap(StereoSide s, ImageView<const std::uint8_t> src, ImageView<std::uint8_t> dst,
+             std::uint8_t fill, Isa isa) const {
+    checkImages(s, src, dst);
+    f6d::remap(table(s), src, dst, fill, isa);
+  }
+  /// Rectifies one image with the map's instruction set (kAuto) or the named kernel.
   void remap(StereoSide s, ImageView<const std::uint8_t> src, ImageView<std::uint8_t> dst,
              std::uint8_t fill = 0, RemapKernel kernel = RemapKernel::kAuto) const {
-    checkImages(s, src, dst);
-    f6d::remap(table(s), src, dst, fill, kernel);
+    remap(s, src, dst, fill, remapKernelIsa(kernel, isa()));
   }
-  /// @brief Rectifies a pair in one parallel pass (both images' rows share the threads).
+  /// @brief Rectifies a pair in one parallel pass (both images' rows share the threads) with
+  /// the kernel of `isa`.
   void remap(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
-             ImageView<std::uint8_t> left_out, ImageView<std::uint8_t> right_out,
-             std::uint8_t fill = 0, RemapKernel kernel = RemapKernel::kAuto) const {
+             ImageView<std::uint8_t> left_out, ImageView<std::uint8_t> right_out, std::uint8_t fill,
+             Isa isa) const {
     checkImages(StereoSide::kLeft, left, left_out);
     checkImages(StereoSide::kRight, right, right_out);
-    const auto jl = detail::remap::prepare(tables_[0], left, left_out, fill, kernel);
-    const auto jr = detail::remap::prepare(tables_[1], right, right_out, fill, kernel);
+    const auto jl = detail::remap::prepare(tables_[0], left, left_out, fill, isa);
+    const auto jr = detail::remap::prepare(tables_[1], right, right_out, fill, isa);
     require(!detail::remap::overlaps(left_out, right_out) &&
                 !detail::remap::overlaps(right, left_out) &&
                 !detail::remap::overlaps(left, right_out),
             "RectificationMap::remap: an output image overlaps another image of the pair");
     const int h = size().height;
-    detail::remap::forRowBlocks(2 * h, size().width, [&](int y) {
-      if (y < h)
-        jl.row(y);
-      else
-        jr.row(y - h);
+    detail::remap::forRowBlocks(2 * h, size().width, [&](int y0, int y1) {
+      jl.rows(y0, std::min(y1, h));
+      jr.rows(std::max(y0, h) - h, y1 - h);
     });
+  }
+  /// Rectifies a pair with the map's instruction set (kAuto) or the named kernel.
+  void remap(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
+             ImageView<std::uint8_t> left_out, ImageView<std::uint8_t> right_out,
+             std::uint8_t fill = 0, RemapKernel kernel = RemapKernel::kAuto) const {
+    remap(left, right, left_out, right_out, fill, remapKernelIsa(kernel, isa()));
   }
 
  private:

@@ -21,15 +21,17 @@
 /// differences between neighbouring source pixels (<= 255): below 1 grey level wherever the
 /// source changes by less than 64 levels per pixel, at most 2.5 at a black-to-white edge.
 ///
-/// Kernels (detail/remap_kernels.hpp): the scalar reference is always compiled; SSE2, AVX2 and
-/// AVX-512BW paths are compiled when the compiler targets them (__SSE2__, __AVX2__,
-/// __AVX512BW__; the default x86-64 target has SSE2, -DF6D_NATIVE=ON adds the others on a
-/// capable machine). All produce bit-identical output. RemapKernel::kAuto picks the fastest
-/// compiled path (bestRemapKernel(); macro F6D_REMAP_PREFER_AVX512); sources with a stride
-/// above 32767 elements always use the scalar kernel.
+/// Kernels (detail/remap_kernels.hpp): one per f6d::Isa (scalar reference, SSE2, AVX2,
+/// AVX-512), all compiled into every GCC / Clang x86-64 build and chosen at run time; all give
+/// bit-identical output. A RemapTable carries the instruction set remap() uses with it:
+/// f6d::bestIsa() (the widest the CPU has, or F6D_ISA) unless set with setIsa() or a
+/// constructor argument; remap() also takes an explicit Isa. Sources with a stride above
+/// 32767 elements always use the scalar kernel. (RemapKernel is the older spelling of the
+/// same choice, kept for callers that name a kernel.)
 ///
 /// Threading: a RemapTable is immutable after it is built and may be shared. remap() splits
-/// the output rows over f6d::numThreads() threads; the output does not depend on the thread
+/// the output into blocks of kRowBlock rows over f6d::numThreads() threads (fewer only when
+/// the image has less than 64 Ki pixels per thread); the output does not depend on the thread
 /// count. remap() does not allocate.
 
 #include <algorithm>
@@ -40,14 +42,16 @@
 
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/core/simd.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/rectify/detail/remap_kernels.hpp"
 
 namespace f6d {
 
-/// The row kernels of remap().
+/// The kernels of remap() by name; kAuto is the table's instruction set (RemapTable::isa()).
+/// Equivalent to passing the Isa of the same name.
 enum class RemapKernel {
-  kAuto,    ///< the fastest compiled path (bestRemapKernel())
+  kAuto,    ///< the table's instruction set (RemapTable::isa(), by default f6d::bestIsa())
   kScalar,  ///< portable reference
   kSse2,    ///< SSE2 (scalar gather of byte pairs, vector arithmetic)
   kAvx2,    ///< AVX2 hardware gathers, pmaddubsw / pmaddwd
@@ -71,42 +75,52 @@ inline const char* remapKernelName(RemapKernel k) {
   return "unknown";
 }
 
-/// True when kernel k is compiled into this binary (kAuto and kScalar always are).
-inline bool remapKernelAvailable(RemapKernel k) {
+/// The instruction set of kernel k; kAuto gives `auto_isa`.
+inline Isa remapKernelIsa(RemapKernel k, Isa auto_isa = bestIsa()) {
   switch (k) {
     case RemapKernel::kAuto:
+      return auto_isa;
     case RemapKernel::kScalar:
-      return true;
+      return Isa::Scalar;
     case RemapKernel::kSse2:
-      return detail::remap::kHaveSse2;
+      return Isa::Sse2;
     case RemapKernel::kAvx2:
-      return detail::remap::kHaveAvx2;
+      return Isa::Avx2;
     case RemapKernel::kAvx512:
-      return detail::remap::kHaveAvx512;
+      return Isa::Avx512;
   }
-  return false;
+  return Isa::Scalar;
 }
 
-/// @brief The kernel that kAuto selects: AVX2 > AVX-512 > SSE2 > scalar, as compiled.
-///
-/// AVX2 comes first because on the AMD Zen 4 this library is tuned on one 16-lane gather costs
-/// as much as two 8-lane ones and the AVX2 path measured about 15 % faster than the AVX-512 one
-/// (bench/compare_rectify.cpp); define F6D_REMAP_PREFER_AVX512 to make kAuto take AVX-512.
-inline RemapKernel bestRemapKernel() {
-#if defined(F6D_REMAP_PREFER_AVX512)
-  if (detail::remap::kHaveAvx512) return RemapKernel::kAvx512;
-#endif
-  if (detail::remap::kHaveAvx2) return RemapKernel::kAvx2;
-  if (detail::remap::kHaveAvx512) return RemapKernel::kAvx512;
-  if (detail::remap::kHaveSse2) return RemapKernel::kSse2;
+/// The kernel of an instruction set.
+inline RemapKernel remapKernelOf(Isa isa) {
+  switch (isa) {
+    case Isa::Scalar:
+      return RemapKernel::kScalar;
+    case Isa::Sse2:
+      return RemapKernel::kSse2;
+    case Isa::Avx2:
+      return RemapKernel::kAvx2;
+    case Isa::Avx512:
+      return RemapKernel::kAvx512;
+  }
   return RemapKernel::kScalar;
 }
 
-/// Every kernel compiled into this binary, scalar first (for tests and benchmarks).
+/// True when kernel k can run here: compiled in and supported by the CPU (isaUsable).
+inline bool remapKernelAvailable(RemapKernel k) {
+  return k == RemapKernel::kAuto || isaUsable(remapKernelIsa(k, Isa::Scalar));
+}
+
+/// The kernel of f6d::bestIsa(), what kAuto selects for a table with the default setting.
+inline RemapKernel bestRemapKernel() {
+  return remapKernelOf(bestIsa());
+}
+
+/// Every kernel that can run here, scalar first (usableIsas(); for tests and benchmarks).
 inline std::vector<RemapKernel> availableRemapKernels() {
-  std::vector<RemapKernel> ks{RemapKernel::kScalar};
-  for (RemapKernel k : {RemapKernel::kSse2, RemapKernel::kAvx2, RemapKernel::kAvx512})
-    if (remapKernelAvailable(k)) ks.push_back(k);
+  std::vector<RemapKernel> ks;
+  for (Isa i : usableIsas()) ks.push_back(remapKernelOf(i));
   return ks;
 }
 
@@ -115,6 +129,7 @@ inline std::vector<RemapKernel> availableRemapKernels() {
 /// Built once (per rig, for rectification) with set()/setInvalid() or fromMaps(); read by
 /// remap(). Layout: coordinates() (x0 | y0 << 16 per pixel), fractions() (fx | fy << 8),
 /// validMask() (255 valid, 0 invalid), each an Image of the output size with 64-byte aligned rows.
+/// isa() is the instruction set remap() uses with the table unless told otherwise.
 class RemapTable {
  public:
   static constexpr int kFracBits = detail::remap::kFracBits;  ///< 7
@@ -122,9 +137,20 @@ class RemapTable {
   /// Largest source width and height (coordinates are stored in 15 bits).
   static constexpr int kMaxSourceSide = 32767;
 
+  /// An empty table; isa() is f6d::bestIsa().
   RemapTable() = default;
-  /// A table of `size` output pixels into a `source_size` image, every entry invalid.
-  RemapTable(Size size, Size source_size) { reset(size, source_size); }
+  /// A table of `size` output pixels into a `source_size` image, every entry invalid, whose
+  /// remap() uses `isa` (throws InvalidArgument when it is not usable here).
+  RemapTable(Size size, Size source_size, Isa isa = bestIsa())
+      : isa_(checkedIsa(isa, "RemapTable")) {
+    reset(size, source_size);
+  }
+
+  /// The instruction set of remap() with this table (default f6d::bestIsa()).
+  Isa isa() const noexcept { return isa_; }
+  /// Sets the instruction set of remap() with this table; throws InvalidArgument when this
+  /// build or CPU cannot run it. The output is the same for every instruction set.
+  void setIsa(Isa isa) { isa_ = checkedIsa(isa, "RemapTable::setIsa"); }
 
   /// Re-initialises to `size` x `source_size` with every entry invalid; keeps the memory when
   /// the size is unchanged. With mark_invalid = false the entries are left uninitialised and
@@ -227,12 +253,10 @@ class RemapTable {
   Image<std::uint16_t> frac_;
   Image<std::uint8_t> valid_;
   Size src_;
+  Isa isa_ = bestIsa();
 };
 
 namespace detail::remap {
-
-using RowFn = void (*)(const std::uint32_t*, const std::uint16_t*, const std::uint8_t*,
-                       const std::uint8_t*, std::ptrdiff_t, std::uint8_t*, int, std::uint8_t);
 
 /// True when the memory spans of two 8-bit views intersect.
 inline bool overlaps(ImageView<const std::uint8_t> a, ImageView<const std::uint8_t> b) noexcept {
@@ -248,89 +272,73 @@ inline bool overlaps(ImageView<const std::uint8_t> a, ImageView<const std::uint8
 
 /// Rows per work item of the parallel remap.
 inline constexpr int kRowBlock = 8;
+/// Output pixels per thread below which remap() uses fewer threads (waking a thread costs
+/// more than remapping fewer pixels).
+inline constexpr long long kMinPixelsPerThread = 65536;
 
-/// @brief Calls fn(y) for y in [0, rows) on up to numThreads() threads (one per 64 Ki output
-/// pixels at most), in blocks of kRowBlock rows handed out by f6d::parallelForChunks (the
-/// persistent pool; the caller claims blocks too, so a call waits only for blocks in
-/// progress). Every row is computed the same way whichever thread takes it: the output does
-/// not depend on the thread count or the schedule.
+/// @brief Calls fn(y0, y1) on the row ranges [8 b, min(8 b + 8, rows)) for every block b,
+/// on up to numThreads() threads (fewer only for images of less than kMinPixelsPerThread
+/// pixels per thread), blocks handed out by f6d::parallelForChunks (the persistent pool; the
+/// caller claims blocks too, so a call waits only for blocks in progress). The block
+/// boundaries depend on `rows` only, so the output does not depend on the thread count or the
+/// schedule.
 template <typename Fn>
 void forRowBlocks(int rows, int width, Fn&& fn) {
   const int blocks = (rows + kRowBlock - 1) / kRowBlock;
   const long long pixels = static_cast<long long>(rows) * width;
-  const int threads =
-      static_cast<int>(std::max(1LL, std::min<long long>({numThreads(), blocks, pixels / 65536})));
+  const int threads = static_cast<int>(
+      std::max(1LL, std::min<long long>({numThreads(), blocks, pixels / kMinPixelsPerThread})));
   parallelForChunks(
       0, blocks, blocks,
-      [&](int b0, int b1) {
-        const int end = std::min(rows, b1 * kRowBlock);
-        for (int y = b0 * kRowBlock; y < end; ++y) fn(y);
-      },
-      threads);
+      [&](int b0, int b1) { fn(b0 * kRowBlock, std::min(rows, b1 * kRowBlock)); }, threads);
 }
 
-inline RowFn rowKernel(RemapKernel k) {
-  switch (k) {
-#if defined(__AVX512BW__)
-    case RemapKernel::kAvx512:
-      return &rowAvx512;
-#endif
-#if defined(__AVX2__)
-    case RemapKernel::kAvx2:
-      return &rowAvx2;
-#endif
-#if defined(__SSE2__)
-    case RemapKernel::kSse2:
-      return &rowSse2;
-#endif
-    default:
-      return &rowScalar;
-  }
-}
-
-}  // namespace detail::remap
-
-namespace detail::remap {
-
-/// One checked remap call: the row kernel and the images; row(y) computes output row y.
+/// One checked remap call: the block kernel and its operands; rows(y0, y1) computes output
+/// rows [y0, y1).
 struct Job {
-  RowFn fn = nullptr;
-  ImageView<const std::uint32_t> coords;
-  ImageView<const std::uint16_t> fracs;
-  ImageView<const std::uint8_t> valids;
-  ImageView<const std::uint8_t> src;
-  ImageView<std::uint8_t> dst;
-  std::uint8_t fill = 0;
+  RowsFn fn = nullptr;
+  Rows r;
+  Isa isa = Isa::Scalar;  ///< the kernel's instruction set
 
-  void row(int y) const {
-    fn(coords.row(y), fracs.row(y), valids.row(y), src.data(), src.stride(), dst.row(y),
-       dst.width(), fill);
+  void rows(int y0, int y1) const {
+    if (y0 < y1) fn(r, y0, y1);
   }
 };
 
-/// Validates the arguments of remap() (see there) and selects the kernel.
+/// Validates the arguments of remap() (see there) and selects the kernel of `isa` (checked).
 inline Job prepare(const RemapTable& table, ImageView<const std::uint8_t> src,
-                   ImageView<std::uint8_t> dst, std::uint8_t fill, RemapKernel kernel) {
+                   ImageView<std::uint8_t> dst, std::uint8_t fill, Isa isa) {
   require(!table.empty(), "remap: the table is empty");
   require(src.size() == table.sourceSize(), "remap: source image is ", src.width(), "x",
           src.height(), " but the table was built for a ", table.sourceSize().width, "x",
           table.sourceSize().height, " source");
   require(dst.size() == table.size(), "remap: output image is ", dst.width(), "x", dst.height(),
           " but the table has ", table.size().width, "x", table.size().height, " pixels");
-  require(remapKernelAvailable(kernel), "remap: kernel '", remapKernelName(kernel),
-          "' is not compiled into this binary");
+  checkedIsa(isa, "remap");
   require(!overlaps(src, dst), "remap: the output overlaps the source");
-  if (kernel == RemapKernel::kAuto) kernel = bestRemapKernel();
-  if (src.stride() > kMaxSimdStride) kernel = RemapKernel::kScalar;
+  if (src.stride() > kMaxSimdStride) isa = Isa::Scalar;
   Job j;
-  j.fn = rowKernel(kernel);
-  j.coords = table.coordinates();
-  j.fracs = table.fractions();
-  j.valids = table.validMask();
-  j.src = src;
-  j.dst = dst;
-  j.fill = fill;
+  j.isa = isa;
+  j.fn = rowsKernel(isa);
+  j.r.xy = table.coordinates().data();
+  j.r.xy_stride = table.coordinates().stride();
+  j.r.frac = table.fractions().data();
+  j.r.frac_stride = table.fractions().stride();
+  j.r.valid = table.validMask().data();
+  j.r.valid_stride = table.validMask().stride();
+  j.r.src = src.data();
+  j.r.src_stride = src.stride();
+  j.r.dst = dst.data();
+  j.r.dst_stride = dst.stride();
+  j.r.width = dst.width();
+  j.r.fill = fill;
   return j;
+}
+
+/// prepare() with a kernel name (kAuto: the table's instruction set).
+inline Job prepare(const RemapTable& table, ImageView<const std::uint8_t> src,
+                   ImageView<std::uint8_t> dst, std::uint8_t fill, RemapKernel kernel) {
+  return prepare(table, src, dst, fill, remapKernelIsa(kernel, table.isa()));
 }
 
 }  // namespace detail::remap
@@ -341,13 +349,20 @@ inline Job prepare(const RemapTable& table, ImageView<const std::uint8_t> src,
 /// @param src    8-bit source image of size table.sourceSize() (any stride)
 /// @param dst    8-bit output of size table.size(); must not overlap src
 /// @param fill   value of invalid pixels
-/// @param kernel row kernel; throws InvalidArgument when it is not compiled in
+/// @param isa    instruction set of the kernel; throws InvalidArgument when it is not usable
+///               here (isaUsable)
 /// Throws InvalidArgument (naming the sizes) when the sizes do not match the table.
+inline void remap(const RemapTable& table, ImageView<const std::uint8_t> src,
+                  ImageView<std::uint8_t> dst, std::uint8_t fill, Isa isa) {
+  const detail::remap::Job job = detail::remap::prepare(table, src, dst, fill, isa);
+  detail::remap::forRowBlocks(dst.height(), dst.width(), [&](int y0, int y1) { job.rows(y0, y1); });
+}
+
+/// remap() with the table's instruction set (kAuto) or the named kernel.
 inline void remap(const RemapTable& table, ImageView<const std::uint8_t> src,
                   ImageView<std::uint8_t> dst, std::uint8_t fill = 0,
                   RemapKernel kernel = RemapKernel::kAuto) {
-  const detail::remap::Job job = detail::remap::prepare(table, src, dst, fill, kernel);
-  detail::remap::forRowBlocks(dst.height(), dst.width(), [&](int y) { job.row(y); });
+  remap(table, src, dst, fill, remapKernelIsa(kernel, table.isa()));
 }
 
 }  // namespace f6d

@@ -9,21 +9,26 @@
 /// take a PostprocessWorkspace whose buffers are reused, so that a per-frame loop allocates
 /// nothing once the largest image has been seen.
 ///
-/// Threading: removeSpeckles can split its work over the two threads of a detail::ThreadTeam
+/// Threading: removeSpeckles can split its work over the threads of a detail::ThreadTeam
 /// (identical results for any thread count); the others are sequential. Distinct workspaces
 /// may be used concurrently on distinct images.
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
 
 #include "f6d/core/error.hpp"
 #include "f6d/core/memory.hpp"
+#include "f6d/core/thread_team.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/stereo/cost/cross_aggregation.hpp"
-#include "f6d/stereo/detail/thread_team.hpp"
 #include "f6d/stereo/disparity.hpp"
+
+namespace f6d::stereo::detail {
+using f6d::detail::ThreadTeam;
+}  // namespace f6d::stereo::detail
 
 namespace f6d::stereo {
 
@@ -77,10 +82,10 @@ inline void leftRightCheck(DisparityImage& left, const DisparityImage& right, fl
 /// whose neighbours differ by at most `max_diff` (1/16 pixel units) are invalidated when they
 /// have at most `max_size` pixels.
 ///
-/// The image is labelled in two halves (on two threads of `team` when given and threads >= 2),
-/// each region labelled by the index of its first pixel; regions that meet across the middle
-/// row are then merged with a union-find (the smaller label becomes the root). The result does
-/// not depend on the thread count.
+/// The image is labelled in horizontal bands, one per thread (on `threads` threads of `team`
+/// when given), each region labelled by the index of its first pixel; regions that meet across
+/// a band boundary are then merged with a union-find (the smaller label becomes the root), so
+/// every region ends with its exact size: the result does not depend on the thread count.
 inline void removeSpeckles(DisparityImage& disp, int max_size, int max_diff,
                            PostprocessWorkspace& ws, detail::ThreadTeam* team = nullptr,
                            int threads = 1) {
@@ -101,10 +106,11 @@ inline void removeSpeckles(DisparityImage& disp, int max_size, int max_diff,
   std::int32_t* sizes = ws.sizes.data();    // at a label: the region's size (summed at roots)
   std::int32_t* parent = ws.parent.data();  // at a label: union-find parent
   const std::int16_t inv = kInvalidDisparity;
-  const int hm = h / 2;
-  auto label = [&](int half) {
-    const int y0 = half == 0 ? 0 : hm, y1 = half == 0 ? hm : h;
-    std::int32_t* st = stack + std::size_t(y0) * std::size_t(w);  // disjoint stack halves
+  const int bands = team ? std::clamp(threads, 1, std::max(1, h / 2)) : 1;
+  auto bandBegin = [&](int b) { return int(std::int64_t(h) * b / bands); };
+  auto label = [&](int band) {
+    const int y0 = bandBegin(band), y1 = bandBegin(band + 1);
+    std::int32_t* st = stack + std::size_t(y0) * std::size_t(w);  // disjoint stack parts
     std::fill(labels + std::size_t(y0) * std::size_t(w), labels + std::size_t(y1) * std::size_t(w),
               -1);
     for (int y = y0; y < y1; ++y) {
@@ -141,18 +147,17 @@ inline void removeSpeckles(DisparityImage& disp, int max_size, int max_diff,
       }
     }
   };
-  if (team)
-    team->run(threads, label);
-  else {
+  if (bands > 1)
+    team->runEach(bands, label);
+  else
     label(0);
-    label(1);
-  }
-  // Merge the regions that touch across the middle row (sizes summed at the roots).
+  // Merge the regions that touch across band boundaries (sizes summed at the roots).
   auto find = [parent](std::int32_t a) {
     while (parent[a] != a) a = parent[a];
     return a;
   };
-  if (hm > 0) {
+  for (int band = 1; band < bands; ++band) {
+    const int hm = bandBegin(band);
     const std::int16_t* r0 = disp.row(hm - 1);
     const std::int16_t* r1 = disp.row(hm);
     for (int x = 0; x < w; ++x) {
@@ -166,8 +171,8 @@ inline void removeSpeckles(DisparityImage& disp, int max_size, int max_diff,
     }
   }
   // Invalidate the small regions.
-  auto mark = [&](int half) {
-    const int y0 = half == 0 ? 0 : hm, y1 = half == 0 ? hm : h;
+  auto mark = [&](int band) {
+    const int y0 = bandBegin(band), y1 = bandBegin(band + 1);
     for (int y = y0; y < y1; ++y) {
       std::int16_t* row = disp.row(y);
       const std::int32_t* lab = labels + std::size_t(y) * std::size_t(w);
@@ -175,12 +180,10 @@ inline void removeSpeckles(DisparityImage& disp, int max_size, int max_diff,
         if (row[x] != inv && sizes[find(lab[x])] <= max_size) row[x] = inv;
     }
   };
-  if (team)
-    team->run(threads, mark);
-  else {
+  if (bands > 1)
+    team->runEach(bands, mark);
+  else
     mark(0);
-    mark(1);
-  }
 }
 
 namespace detail {
@@ -600,5 +603,102 @@ inline long regionVoting(DisparityImage& disp, ImageView<const std::uint8_t> lef
   }
   return filled;
 }
+
+// ------------------------------------------------------------------------------------------
+// The post-processing stage
+// ------------------------------------------------------------------------------------------
+
+/// @brief Parameters of the post-processing stage (DisparityPostprocessor), in its order:
+/// median of the left (and right) map with the left-right check on the filtered maps,
+/// speckle removal, median, region voting, hole filling, median.
+struct PostprocessParams {
+  /// Left-right check tolerance (pixels) when a right disparity is given; < 0 disables it.
+  /// (SemiGlobalMatcher checks its integer winners with it while matching unless `median`.)
+  float lr_max_diff = 1;
+  int speckle_size = 100;  ///< largest speckle removed (pixels); 0 disables
+  int speckle_diff = 16;   ///< speckle region tolerance (1/16 pixel)
+  /// 3x3 median of the valid pixels (Hirschmueller 2008): of the left and the right map before
+  /// the left-right check, again after speckle removal, and after hole filling.
+  bool median = false;
+  /// Mei et al. 2011's iterative region voting (regionVoting over the cross supports
+  /// `voting_support` of the guide image) for the pixels left without disparity.
+  bool region_voting = false;
+  RegionVotingParams voting;
+  CrossAggregationParams voting_support = CrossAggregationParams::accuratePreset();
+  bool fill_holes = false;  ///< Hirschmueller's hole filling (every pixel gets a disparity)
+  HoleFillParams fill;      ///< how fill_holes fills (the guide image guides it)
+
+  /// Throws InvalidArgument naming the offending parameter.
+  void validate() const {
+    require(std::isfinite(lr_max_diff) && lr_max_diff <= 1000,
+            "PostprocessParams: lr_max_diff must be finite and <= 1000, got ", lr_max_diff);
+    require(speckle_size >= 0, "PostprocessParams: speckle_size must be >= 0, got ", speckle_size);
+    require(speckle_diff >= 0, "PostprocessParams: speckle_diff must be >= 0, got ", speckle_diff);
+    if (fill_holes) fill.validate();
+    if (region_voting) {
+      voting.validate();
+      voting_support.validate();
+    }
+  }
+};
+
+/// @brief The post-processing stage of a dense matcher, callable on any disparity map (the
+/// SGM runs one; a ZSSD or external map may be given to another). Owns its workspaces: no
+/// allocation once the largest image has been seen. Not synchronised.
+class DisparityPostprocessor {
+ public:
+  /// Which steps apply(): kFilter the median / left-right check and the speckles only (the
+  /// coarse levels of a hierarchy), kAll also the final median, voting and filling.
+  enum class Steps { kFilter, kAll };
+
+  /// Throws InvalidArgument (PostprocessParams::validate).
+  explicit DisparityPostprocessor(const PostprocessParams& params = {}) : params_(params) {
+    params_.validate();
+  }
+  const PostprocessParams& params() const noexcept { return params_; }
+  void setParams(const PostprocessParams& p) {
+    p.validate();
+    params_ = p;
+  }
+
+  /// @brief Post-processes `left` in place.
+  /// @param right   the right map (d_R(xr) = xl - xr), filtered too; nullptr: no left-right
+  ///                check, and hole filling cannot tell occlusions from mismatches
+  /// @param guide   the left image (region voting, guided filling); may be empty when neither
+  ///                is used
+  /// @param team    threads for the speckle removal (nullptr: the caller's thread only)
+  void apply(DisparityImage& left, DisparityImage* right, ImageView<const std::uint8_t> guide,
+             Steps steps = Steps::kAll, detail::ThreadTeam* team = nullptr, int threads = 1) {
+    if (right) requireSameSize(left.view(), right->view(), "DisparityPostprocessor (right map)");
+    const PostprocessParams& p = params_;
+    if (p.median) {
+      medianFilter3x3(left, ws_);
+      if (right) {
+        medianFilter3x3(*right, ws_);
+        if (p.lr_max_diff >= 0) leftRightCheck(left, *right, p.lr_max_diff);
+      }
+    }
+    if (p.speckle_size > 0)
+      removeSpeckles(left, p.speckle_size, p.speckle_diff, ws_, team, threads);
+    if (steps == Steps::kFilter) return;
+    if (p.median) medianFilter3x3(left, ws_);
+    if (p.region_voting) {
+      requireSameSize(left.view(), guide, "DisparityPostprocessor (guide image for voting)");
+      regionVoting(left, guide, p.voting_support, p.voting, voting_ws_);
+    }
+    if (p.fill_holes) {
+      fillHoles(left, right, p.fill, ws_, guide);
+      if (p.median) medianFilter3x3(left, ws_);  // smooths the filled values
+    }
+  }
+
+  /// Bytes of the workspaces held.
+  std::size_t workspaceBytes() const noexcept { return ws_.bytes() + voting_ws_.bytes(); }
+
+ private:
+  PostprocessParams params_;
+  PostprocessWorkspace ws_;
+  RegionVotingWorkspace voting_ws_;
+};
 
 }  // namespace f6d::stereo

@@ -3,10 +3,12 @@
 /// @brief Semi-Global Matching (Hirschmueller 2008), the paper's global stereo method
 /// (Gehrig et al. 2008, Section 5.2), on rectified 8-bit pairs.
 ///
-/// `SemiGlobalMatcher<Cost, Paths, Isa>`:
+/// `SemiGlobalMatcher<Cost, Paths>`:
 /// - Cost: a matching-cost policy (cost/concept.hpp), e.g. CensusCost, MutualInformationCost.
 /// - Paths: 4, 8 or 16 aggregation directions, fixed at compile time.
-/// - Isa: the kernels' instruction set (detail/isa.hpp); every Isa gives identical output.
+/// The kernels' instruction set (f6d/core/simd.hpp) is chosen when the matcher is built:
+/// f6d::bestIsa() unless the constructor is given one; the matcher passes it on to its cost
+/// (when the cost has setIsa). Every Isa gives bit-identical output.
 ///
 /// Algorithm
 /// 1. Cost: the policy is prepared once per pair; during aggregation it delivers one cost row
@@ -26,9 +28,10 @@
 ///    uniqueness test), the right image's disparity from the same S along its diagonals
 ///    (d_R(xr) = argmin_d S(xr + d, d)), the left-right check, and sub-pixel refinement
 ///    (parabola or equiangular fit through S(d - 1), S(d), S(d + 1)).
-/// 4. Post-processing (postprocess.hpp): with SgmParams::median the 3x3 median of both maps
-///    and the left-right check on the filtered maps (Hirschmueller 2008), speckle removal, 3x3
-///    median, hole filling, 3x3 median. Hierarchical costs (mutual information) are run
+/// 4. Post-processing (postprocess.hpp, DisparityPostprocessor with SgmParams::post): with
+///    post.median the 3x3 median of both maps and the left-right check on the filtered maps
+///    (Hirschmueller 2008), speckle removal, 3x3 median, region voting, hole filling, 3x3
+///    median. Hierarchical costs (mutual information) are run
 ///    coarse to fine first (see runHierarchy).
 ///
 /// Disparity ranges are per column (DisparityRange), clipped to 0 <= x - d < width; lanes
@@ -42,24 +45,26 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <memory>
+#include <thread>
 #include <type_traits>
 #include <vector>
 
 #include "f6d/core/error.hpp"
 #include "f6d/core/memory.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/core/simd.hpp"
+#include "f6d/core/thread_team.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/image/pyramid.hpp"
 #include "f6d/stereo/cost/concept.hpp"
-#include "f6d/stereo/detail/isa.hpp"
 #include "f6d/stereo/detail/sgm_kernels.hpp"
-#include "f6d/stereo/detail/thread_team.hpp"
 #include "f6d/stereo/disparity.hpp"
 #include "f6d/stereo/postprocess.hpp"
 
@@ -78,25 +83,12 @@ struct SgmParams {
   int p2 = 120;          ///< penalty of larger steps, >= p1
   int p2_gradient = 20;  ///< g of the adaptive P2' (see sgm.hpp); 0 = constant P2
   int uniqueness = 10;   ///< percent: best * 100 > second * (100 - uniqueness) rejects; 0 off
-  /// Left-right check tolerance (pixels); < 0 disables the check. Without the median the
-  /// integer winners are compared (|d_L - d_R| <= floor(lr_max_diff)), with it the filtered
-  /// sub-pixel left disparity against the right one.
-  float lr_max_diff = 1;
   SubpixelMethod subpixel = SubpixelMethod::Parabola;
-  int speckle_size = 100;  ///< largest speckle removed (pixels); 0 disables
-  int speckle_diff = 16;   ///< speckle region tolerance (1/16 pixel)
-  /// 3x3 median of the valid pixels (Hirschmueller 2008): of the left and the right map before
-  /// the left-right check (which then compares the sub-pixel left disparity with the right
-  /// one, tolerance lr_max_diff), again after speckle removal, and after hole filling.
-  bool median = false;
-  bool fill_holes = false;  ///< Hirschmueller's hole filling (every pixel gets a disparity)
-  HoleFillParams fill;      ///< how fill_holes fills (the left image is the guide)
-  /// Mei et al. 2011's iterative region voting (postprocess.hpp: regionVoting over the cross
-  /// supports `voting_support` of the left image) for the pixels left without disparity,
-  /// after the median and before hole filling.
-  bool region_voting = false;
-  RegionVotingParams voting;
-  CrossAggregationParams voting_support = CrossAggregationParams::accuratePreset();
+  /// The post-processing stage (postprocess.hpp: DisparityPostprocessor) run on the matched
+  /// left map with the right map. Its left-right tolerance also applies while matching:
+  /// without post.median the integer winners are compared (|d_L - d_R| <=
+  /// floor(lr_max_diff)), with it the filtered sub-pixel left disparity against the right one.
+  PostprocessParams post;
 
   /// Throws InvalidArgument naming the offending parameter.
   void validate() const {
@@ -106,15 +98,7 @@ struct SgmParams {
     require(p2_gradient >= 0, "SgmParams: p2_gradient must be >= 0, got ", p2_gradient);
     require(uniqueness >= 0 && uniqueness < 100, "SgmParams: uniqueness must be in [0, 100), got ",
             uniqueness);
-    require(std::isfinite(lr_max_diff) && lr_max_diff <= 1000,
-            "SgmParams: lr_max_diff must be finite and <= 1000, got ", lr_max_diff);
-    require(speckle_size >= 0, "SgmParams: speckle_size must be >= 0, got ", speckle_size);
-    require(speckle_diff >= 0, "SgmParams: speckle_diff must be >= 0, got ", speckle_diff);
-    if (fill_holes) fill.validate();
-    if (region_voting) {
-      voting.validate();
-      voting_support.validate();
-    }
+    post.validate();
   }
 };
 
@@ -160,24 +144,33 @@ inline double msSince(std::chrono::steady_clock::time_point t0) {
 /// @brief Semi-Global Matcher (see the file comment).
 /// @tparam Cost  matching-cost policy (checked by checkMatchingCost)
 /// @tparam Paths 4, 8 or 16
-/// @tparam I     instruction set of the kernels (default: the widest compiled in)
-template <class Cost, int Paths = 8, Isa I = kBestIsa>
+template <class Cost, int Paths = 8>
 class SemiGlobalMatcher {
   static_assert(checkMatchingCost<Cost>());
   static_assert(Paths == 4 || Paths == 8 || Paths == 16,
                 "SemiGlobalMatcher: Paths must be 4, 8 or 16");
-  static_assert(isaAvailable(I), "SemiGlobalMatcher: this instruction set is not compiled in");
 
  public:
   using cost_type = typename Cost::cost_type;
   using Dirs = detail::SgmDirections<Paths>;
   static constexpr int kPaths = Paths;
   static constexpr int kDirsPerPass = Dirs::kCount;
-  static constexpr Isa kIsa = I;
 
-  explicit SemiGlobalMatcher(const SgmParams& params = {}, Cost cost = Cost())
+  /// Throws InvalidArgument for bad parameters or an instruction set this build or CPU cannot
+  /// run (see f6d::checkedIsa).
+  explicit SemiGlobalMatcher(const SgmParams& params = {}, Cost cost = Cost(), Isa isa = bestIsa())
       : params_(params), cost_(std::move(cost)) {
     params_.validate();
+    post_.setParams(params_.post);
+    setIsa(isa);
+  }
+
+  /// The instruction set of the kernels (and of the cost's, when it has one).
+  Isa isa() const noexcept { return isa_; }
+  /// Throws InvalidArgument when `isa` is not usable here.
+  void setIsa(Isa isa) {
+    isa_ = checkedIsa(isa, "SemiGlobalMatcher");
+    if constexpr (detail::HasSetIsa<Cost>::value) cost_.setIsa(isa_);
   }
 
   const SgmParams& params() const noexcept { return params_; }
@@ -185,6 +178,7 @@ class SemiGlobalMatcher {
   void setParams(const SgmParams& p) {
     p.validate();
     params_ = p;
+    post_.setParams(p.post);
   }
   Cost& cost() noexcept { return cost_; }
   const Cost& cost() const noexcept { return cost_; }
@@ -228,29 +222,36 @@ class SemiGlobalMatcher {
 
   /// Bytes of working memory held now (matcher and cost policy, excluding inputs/outputs).
   std::size_t workspaceBytes() const {
-    std::size_t b = volume_.bytes() + post_.bytes() + voting_ws_.bytes();
-    for (const auto& p : passes_)
-      b += p.paths.bytes() + p.mins.bytes() + p.cost.bytes() + p.srow.bytes() + p.rc.bytes() +
-           p.rd.bytes() + p.dint.bytes() + p.sbest.bytes();
+    std::size_t b = volume_.bytes() + post_.workspaceBytes();
+    for (const auto& p : passes_) {
+      b += p.paths.bytes() + p.mins.bytes();
+      for (const auto& l : p.lanes)
+        b += l->cost.bytes() + l->srow.bytes() + l->rc.bytes() + l->rd.bytes() + l->dint.bytes() +
+             l->sbest.bytes() + l->p2row.bytes();
+    }
     b += dummy_.bytes();
     b += std::size_t(right_disp_.view().stride() * right_disp_.height()) * 2;
     if constexpr (detail::HasWorkspaceBytes<Cost>::value) b += cost_.workspaceBytes();
     return b;
   }
 
-  /// Bytes the matcher's own buffers need for an image size and range (without the cost
-  /// policy's buffers and the post-processing workspace).
-  static std::size_t workspaceBytesFor(Size size, const DisparityRange& range) {
+  /// Bytes the matcher's own buffers need for an image size and range with `threads` threads
+  /// (without the cost policy's buffers and the post-processing workspace).
+  static std::size_t workspaceBytesFor(Size size, const DisparityRange& range,
+                                       int threads = numThreads()) {
     Layout L;
     computeLayout(size.width, range, L);
     const std::size_t vol = std::size_t(L.row_size) * std::size_t(size.height) * 2;
     const std::size_t path_elem =
         std::is_same_v<cost_type, std::uint8_t> ? 1 : 2;  // uint8 paths when possible
-    std::size_t per_pass = std::size_t(pathSlots(size.width)) * std::size_t(L.dp) * path_elem +
-                           std::size_t(pathSlots(size.width)) * 2;
-    per_pass += std::size_t(L.row_size) * (sizeof(cost_type) + 2);
-    per_pass += std::size_t(size.width + 4 * kCostChunk) * 4 + std::size_t(size.width) * 8;
-    return vol + 2 * per_pass;
+    std::size_t b = vol;
+    for (int pass = 0; pass < 2; ++pass) {
+      const int lanes = lanesOfPass(threads, pass);
+      const auto slots = std::size_t(pathSlots(size.width, lanes));
+      b += slots * std::size_t(L.dp) * path_elem + slots * 2;
+      b += std::size_t(lanes) * laneBytes(size.width, L);
+    }
+    return b;
   }
 
  private:
@@ -301,18 +302,32 @@ class SemiGlobalMatcher {
   static constexpr int dirRows(int i) {
     return Dirs::dy[i] == 0 ? 0 : Dirs::dy[i] == 2 ? 3 : Dirs::dx[i] > 0 ? 2 : 1;
   }
-  /// Slots of all directions of one pass.
-  static std::int64_t pathSlots(int width) {
+  /// Slots of all directions of one pass with `lanes` workers (each keeps its own ring of the
+  /// horizontal direction).
+  static std::int64_t pathSlots(int width, int lanes) {
     std::int64_t n = 0;
     for (int i = 0; i < Dirs::kCount; ++i)
-      n += dirRows(i) == 0 ? 2 : dirRows(i) * std::int64_t(width);
+      n += dirRows(i) == 0 ? 2 * lanes : dirRows(i) * std::int64_t(width);
     return n;
   }
 
-  /// State of one pass (A or B) that survives from its first quarter to its second.
-  struct Pass {
-    AlignedBuffer<std::uint8_t> paths;   ///< path slots (uint8 or uint16 entries)
-    AlignedBuffer<std::uint16_t> mins;   ///< min per slot
+  /// Workers of pass 0 (A) and 1 (B) for a thread count: the threads split evenly (A gets the
+  /// odd one); one thread runs both passes, one after the other.
+  static int lanesOfPass(int threads, int pass) {
+    threads = std::max(1, threads);
+    if (threads == 1) return 1;
+    return pass == 0 ? (threads + 1) / 2 : threads / 2;
+  }
+
+  /// Columns a row may run ahead of the next one: the previous pixel of a path from the row
+  /// above lies up to max |dx| columns ahead (2 with 16 paths), plus one.
+  static constexpr int kLag = (Paths == 16 ? 2 : 1) + 1;
+  /// Columns between two progress reports of a worker.
+  static constexpr int kProgressBlock = 32;
+
+  /// One worker of a pass: its rows' buffers and its progress, which the worker of the next
+  /// row waits for (wavefront).
+  struct Lane {
     AlignedBuffer<cost_type> cost;       ///< one cost row
     AlignedBuffer<std::uint16_t> srow;   ///< one row of complete sums (second quarter)
     AlignedBuffer<std::uint16_t> rc;     ///< right WTA: cost per reversed right column (+pads)
@@ -321,6 +336,22 @@ class SemiGlobalMatcher {
     AlignedBuffer<std::uint16_t> sbest;  ///< S at the left winner and its neighbours (3 per x)
     AlignedBuffer<std::uint8_t> p2row;   ///< P2' of each direction for the current row
     std::int32_t ring_sb[2] = {-1, -1}, ring_se[2] = {-1, -1};  ///< spans in the ring slots
+    /// t W + c: row t of the quarter (in the worker's order) done up to c columns.
+    alignas(64) std::atomic<std::int64_t> progress{0};
+    char pad[64 - sizeof(std::atomic<std::int64_t>)] = {};
+  };
+  static std::size_t laneBytes(int width, const Layout& L) {
+    return std::size_t(L.row_size) * (sizeof(cost_type) + 2) +
+           std::size_t(width + 4 * kCostChunk) * 4 + std::size_t(width) * 8 +
+           std::size_t(Dirs::kCount) * std::size_t(width) * 2 + 64;
+  }
+
+  /// State of one pass (A or B) that survives from its first quarter to its second.
+  struct Pass {
+    AlignedBuffer<std::uint8_t> paths;  ///< path slots (uint8 or uint16 entries)
+    AlignedBuffer<std::uint16_t> mins;  ///< min per slot
+    std::vector<std::unique_ptr<Lane>> lanes;
+    int slot_lanes = 0;  ///< lanes the slots were laid out for
     bool initialised = false;
     bool initialised_bytes = false;
   };
@@ -347,14 +378,20 @@ class SemiGlobalMatcher {
       volume_.reserve(vol);
       detail::adviseHugePages(volume_.data(), volume_.bytes());
     }
-    for (auto& p : passes_) {
-      p.cost.reserve(std::size_t(layout_.row_size));
-      p.srow.reserve(std::size_t(layout_.row_size));
-      p.rc.reserve(std::size_t(width + 4 * kCostChunk));
-      p.rd.reserve(std::size_t(width + 4 * kCostChunk));
-      p.dint.reserve(std::size_t(width));
-      p.sbest.reserve(3 * std::size_t(width));
-      p.p2row.reserve(std::size_t(Dirs::kCount) * std::size_t(width) * 2 + 64);
+    for (int pass = 0; pass < 2; ++pass) {
+      Pass& p = passes_[std::size_t(pass)];
+      const auto lanes = std::size_t(lanesOfPass(threads_, pass));
+      while (p.lanes.size() < lanes) p.lanes.push_back(std::make_unique<Lane>());
+      for (std::size_t i = 0; i < lanes; ++i) {
+        Lane& l = *p.lanes[i];
+        l.cost.reserve(std::size_t(layout_.row_size));
+        l.srow.reserve(std::size_t(layout_.row_size));
+        l.rc.reserve(std::size_t(width + 4 * kCostChunk));
+        l.rd.reserve(std::size_t(width + 4 * kCostChunk));
+        l.dint.reserve(std::size_t(width));
+        l.sbest.reserve(3 * std::size_t(width));
+        l.p2row.reserve(std::size_t(Dirs::kCount) * std::size_t(width) * 2 + 64);
+      }
     }
   }
 
@@ -362,18 +399,24 @@ class SemiGlobalMatcher {
   /// layout or the path type changed (entries outside a column's span are never written).
   void setupPaths() {
     const std::size_t elem = path_bytes_ ? 1 : 2;
-    const std::size_t slots = std::size_t(pathSlots(width_));
-    const std::size_t bytes = slots * std::size_t(layout_.dp) * elem;
-    for (auto& p : passes_) {
-      if (p.paths.capacity() < bytes || p.initialised_bytes != path_bytes_) p.initialised = false;
+    for (int pass = 0; pass < 2; ++pass) {
+      Pass& p = passes_[std::size_t(pass)];
+      const int lanes = lanesOfPass(threads_, pass);
+      const std::size_t slots = std::size_t(pathSlots(width_, lanes));
+      const std::size_t bytes = slots * std::size_t(layout_.dp) * elem;
+      if (p.paths.capacity() < bytes || p.initialised_bytes != path_bytes_ || p.slot_lanes != lanes)
+        p.initialised = false;
       p.paths.reserve(bytes);
       p.mins.reserve(slots);
       if (!p.initialised) {
         std::memset(p.paths.data(), 0xFF, bytes);
-        p.ring_sb[0] = p.ring_sb[1] = -1;
-        p.ring_se[0] = p.ring_se[1] = -1;
+        for (auto& l : p.lanes) {
+          l->ring_sb[0] = l->ring_sb[1] = -1;
+          l->ring_se[0] = l->ring_se[1] = -1;
+        }
         p.initialised = true;
         p.initialised_bytes = path_bytes_;
+        p.slot_lanes = lanes;
       }
     }
     const std::size_t dummy = (std::size_t(layout_.dp) + 2 * kCostChunk) * elem;
@@ -389,7 +432,9 @@ class SemiGlobalMatcher {
   void computeLevel(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
                     const DisparityRange& range, DisparityImage& disparity, bool final) {
     const auto t0 = std::chrono::steady_clock::now();
-    const int threads = std::min(2, numThreads());
+    threads_ = std::max(1, numThreads());
+    // The costs' team form of prepare() splits its work in two (cost/concept.hpp).
+    const int threads = std::min(2, threads_);
     if constexpr (detail::HasSetDisparityRange<Cost>::value) cost_.setDisparityRange(range);
     if constexpr (detail::HasTeamPrepare<Cost>::value)
       cost_.prepare(left, right, *team_, threads);
@@ -421,37 +466,46 @@ class SemiGlobalMatcher {
     s_inf_ = bytes ? std::uint16_t(Paths * 255) : detail::kInfCost;
     setupPaths();
     const int h2 = height_ / 2;
-    auto quarter = [&](int q) {
+    auto quarter = [&](int q, int lane, int lanes) {
       if (bytes) {
-        if constexpr (std::is_same_v<cost_type, std::uint8_t>) runQuarter<std::uint8_t>(q, h2);
+        if constexpr (std::is_same_v<cost_type, std::uint8_t>)
+          runQuarter<std::uint8_t>(q, h2, lane, lanes);
       } else {
-        runQuarter<std::uint16_t>(q, h2);
+        runQuarter<std::uint16_t>(q, h2, lane, lanes);
       }
     };
-    // Thread 0: pass A top half, then bottom half; thread 1: pass B bottom, then top. The
-    // barrier between the two halves is the end of the first run().
-    auto first = [&](int i) { quarter(i); };
-    auto second = [&](int i) { quarter(2 + i); };
-    team_->run(threads, first);
-    team_->run(threads, second);
+    // Phase 1: pass A on the top half (rows in wavefront over its workers), pass B on the
+    // bottom half; phase 2: A on the bottom half, B on the top half. The barrier between them
+    // is the end of the first runEach(). One thread runs the four quarters in sequence.
+    const int la = lanesOfPass(threads_, 0), lb = lanesOfPass(threads_, 1);
+    for (int phase = 0; phase < 2; ++phase) {
+      for (auto& p : passes_)
+        for (auto& l : p.lanes) l->progress.store(0, std::memory_order_relaxed);
+      abort_.store(false, std::memory_order_relaxed);
+      auto work = [&](int i) {
+        try {
+          if (threads_ == 1) {
+            quarter(2 * phase, 0, 1);
+            quarter(2 * phase + 1, 0, 1);
+          } else if (i < la) {
+            quarter(2 * phase, i, la);
+          } else {
+            quarter(2 * phase + 1, i - la, lb);
+          }
+        } catch (...) {
+          abort_.store(true, std::memory_order_release);  // the other workers stop waiting
+          throw;
+        }
+      };
+      team_->runEach(threads_ == 1 ? 1 : la + lb, work);
+    }
     timings_.aggregate_ms += detail::msSince(t1);
 
     const auto t2 = std::chrono::steady_clock::now();
-    if (params_.median) {
-      medianFilter3x3(disparity, post_);
-      medianFilter3x3(right_disp_, post_);
-      if (params_.lr_max_diff >= 0) leftRightCheck(disparity, right_disp_, params_.lr_max_diff);
-    }
-    if (params_.speckle_size > 0)
-      removeSpeckles(disparity, params_.speckle_size, params_.speckle_diff, post_, team_.get(),
-                     threads);
-    if (final && params_.median) medianFilter3x3(disparity, post_);
-    if (final && params_.region_voting)
-      regionVoting(disparity, left_, params_.voting_support, params_.voting, voting_ws_);
-    if (final && params_.fill_holes) {
-      fillHoles(disparity, &right_disp_, params_.fill, post_, left_);
-      if (params_.median) medianFilter3x3(disparity, post_);  // smooths the filled values
-    }
+    post_.apply(
+        disparity, &right_disp_, left_,
+        final ? DisparityPostprocessor::Steps::kAll : DisparityPostprocessor::Steps::kFilter,
+        team_.get(), threads_);
     timings_.post_ms += detail::msSince(t2);
   }
 
@@ -535,27 +589,49 @@ class SemiGlobalMatcher {
   }
 
   template <class PathT>
-  void runQuarter(int q, int h2) {
+  void runQuarter(int q, int h2, int lane, int lanes) {
     switch (q) {
       case 0:
-        runPass<false, PathT>(passes_[0], +1, 0, h2);
+        runPass<false, PathT>(passes_[0], lane, lanes, +1, 0, h2);
         break;
       case 1:
-        runPass<false, PathT>(passes_[1], -1, h2, height_);
+        runPass<false, PathT>(passes_[1], lane, lanes, -1, h2, height_);
         break;
       case 2:
-        runPass<true, PathT>(passes_[0], +1, h2, height_);
+        runPass<true, PathT>(passes_[0], lane, lanes, +1, h2, height_);
         break;
       default:
-        runPass<true, PathT>(passes_[1], -1, 0, h2);
+        runPass<true, PathT>(passes_[1], lane, lanes, -1, 0, h2);
         break;
     }
   }
 
-  /// Runs one quarter: pass with sign s over rows [y0, y1) (s = +1 ascending, -1 descending).
-  /// kSecond: the sums of the other pass are in the volume; complete them and finish the rows.
+  /// Waits until `pred` reports at least `need`; false when another worker failed.
+  bool waitFor(const Lane& pred, std::int64_t need, std::int64_t& known) const {
+    for (int spins = 0;; ++spins) {
+      known = pred.progress.load(std::memory_order_acquire);
+      if (known >= need) return true;
+      if (abort_.load(std::memory_order_acquire)) return false;
+      if (spins < 64) {
+#if F6D_X86_64
+        _mm_pause();
+#endif
+      } else {
+        std::this_thread::yield();
+      }
+    }
+  }
+
+  /// Runs one quarter: pass with sign s over rows [y0, y1) (s = +1 ascending, -1 descending),
+  /// the rows t = lane, lane + lanes, ... (in pass order) of it by this worker. A row waits
+  /// for the row before it (another worker's) to be kLag columns ahead, so every path value
+  /// is computed from the same inputs as by one thread: the output does not depend on the
+  /// number of workers. kSecond: the sums of the other pass are in the volume; complete them
+  /// and finish the rows.
   template <bool kSecond, class PathT>
-  void runPass(Pass& P, int s, int y0, int y1) {
+  void runPass(Pass& P, int lane, int lanes, int s, int y0, int y1) {
+    Lane& Q = *P.lanes[std::size_t(lane)];
+    const Lane& pred = *P.lanes[std::size_t((lane + lanes - 1) % lanes)];
     const int W = width_;
     constexpr int ND = Dirs::kCount;
     const Layout& L = layout_;
@@ -569,9 +645,12 @@ class SemiGlobalMatcher {
       for (int i = 0; i < ND; ++i) {
         rows[i] = dirRows(i);
         base[i] = b;
-        b += rows[i] == 0 ? 2 : rows[i] * std::int64_t(W);
+        b += rows[i] == 0 ? 2 * lanes : rows[i] * std::int64_t(W);
       }
     }
+    using Kernels = detail::SgmKernels<ND, cost_type, PathT>;
+    const Kernels K = Kernels::forIsa(isa_);
+    const auto aggregate = kSecond ? K.aggregate : K.aggregate_stream;
     detail::ColumnArgs<ND, cost_type, PathT> a;
     a.p1 = PathT(params_.p1);
     const PathT* dummy = reinterpret_cast<const PathT*>(dummy_.data()) + kCostChunk;
@@ -579,14 +658,16 @@ class SemiGlobalMatcher {
     std::int64_t cur_row[ND] = {}, prev_row[ND] = {}, cslot[ND] = {};
     bool prev_row_ok[ND];
     const std::uint8_t* prev_img[ND];
-    for (int t = 0; t < y1 - y0; ++t) {
+    std::int64_t known = 0;  // the last progress read of the previous row's worker
+    for (int t = lane; t < y1 - y0; t += lanes) {
       const int y = s > 0 ? y0 + t : y1 - 1 - t;
-      cost_.costRow(y, cost_layout_, P.cost.data());
+      const std::int64_t row0 = std::int64_t(t) * W;  // this row's progress origin
+      cost_.costRow(y, cost_layout_, Q.cost.data());
       const std::uint8_t* img = left_.row(y);
       std::uint16_t* vol_row = volume_.data() + std::size_t(y) * std::size_t(L.row_size);
       // First quarter: partial sums straight into the volume (non-temporal stores); second:
       // complete sums into a cache-resident row buffer for the winner-takes-all.
-      std::uint16_t* out_sums = kSecond ? P.srow.data() : vol_row;
+      std::uint16_t* out_sums = kSecond ? Q.srow.data() : vol_row;
       for (int i = 0; i < ND; ++i) {
         const int py = y - s * Dirs::dy[i];
         prev_row_ok[i] = py >= 0 && py < height_;
@@ -597,7 +678,7 @@ class SemiGlobalMatcher {
         }
       }
       // P2' of every direction for the whole row (vectorised look-up where possible).
-      PathT* p2row = reinterpret_cast<PathT*>(P.p2row.data());
+      PathT* p2row = reinterpret_cast<PathT*>(Q.p2row.data());
       const PathT* lut;
       if constexpr (std::is_same_v<PathT, std::uint8_t>)
         lut = p2_lut8_.data();
@@ -611,11 +692,18 @@ class SemiGlobalMatcher {
           const int off = -s * Dirs::dx[i];
           const int x0 = std::max(0, -off), x1 = std::min(W, W - off);
           if (x1 > x0)
-            detail::p2Run<I, PathT>(img + x0, prev_img[i] + x0 + off, lut,
-                                    p2row + std::size_t(i) * std::size_t(W) + x0, x1 - x0);
+            K.p2_run(img + x0, prev_img[i] + x0 + off, lut,
+                     p2row + std::size_t(i) * std::size_t(W) + x0, x1 - x0);
         }
       bool prev_col_empty = true;  // horizontal direction: no previous column yet
       for (int xi = 0; xi < W; ++xi) {
+        if (lanes > 1) {
+          if (xi % kProgressBlock == 0 && xi > 0)
+            Q.progress.store(row0 + xi, std::memory_order_release);
+          // The previous row (another worker's; t = 0 follows the last quarter, complete).
+          const std::int64_t need = row0 - W + std::min(W, xi + kLag);
+          if (t > 0 && known < need && !waitFor(pred, need, known)) return;
+        }
         const int x = s > 0 ? xi : W - 1 - xi;
         const auto ux = std::size_t(x);
         const int sb = L.sb[ux], se = L.se[ux];
@@ -623,7 +711,7 @@ class SemiGlobalMatcher {
           // Empty column: its row slots stay "infinite" (never written).
           for (int i = 1; i < ND; ++i) P.mins[std::size_t(cur_row[i]) + ux] = inf;
           prev_col_empty = true;
-          if constexpr (kSecond) P.dint[ux] = kInvalidDisparity;
+          if constexpr (kSecond) Q.dint[ux] = kInvalidDisparity;
           continue;
         }
         for (int i = 0; i < ND; ++i) {
@@ -631,14 +719,14 @@ class SemiGlobalMatcher {
           std::int64_t cs, ps = -1;
           if (rows[i] == 0) {
             const int r = xi & 1;
-            cs = base[i] + r;
-            if (!prev_col_empty) ps = base[i] + (r ^ 1);
+            cs = base[i] + 2 * lane + r;
+            if (!prev_col_empty) ps = base[i] + 2 * lane + (r ^ 1);
             // A ring slot that held another span: clear it (its stale entries outside the new
             // span would be read as neighbours by the next column).
-            if (P.ring_sb[r] != sb || P.ring_se[r] != se) {
+            if (Q.ring_sb[r] != sb || Q.ring_se[r] != se) {
               std::fill(paths + std::size_t(cs) * dp, paths + std::size_t(cs + 1) * dp, inf);
-              P.ring_sb[r] = sb;
-              P.ring_se[r] = se;
+              Q.ring_sb[r] = sb;
+              Q.ring_se[r] = se;
             }
           } else {
             cs = cur_row[i] + x;
@@ -666,7 +754,7 @@ class SemiGlobalMatcher {
             for (int k = 0; k < na; k += 32) detail::prefetch(pa + k);
           }
         }
-        a.cost = P.cost.data() + L.off[ux];
+        a.cost = Q.cost.data() + L.off[ux];
         a.n = se - sb;
         a.vb = L.vb[ux] - sb;
         a.ve = L.ve[ux] - sb;
@@ -674,22 +762,24 @@ class SemiGlobalMatcher {
         a.hi_edge = se == L.dp;
         a.s_in = kSecond ? vol_row + L.off[ux] : nullptr;
         a.s_out = out_sums + L.off[ux];
-        detail::aggregateColumn<I, !kSecond>(a);
+        aggregate(a);
         for (int i = 0; i < ND; ++i) P.mins[std::size_t(cslot[i])] = a.cur_min[i];
         prev_col_empty = false;
-        if constexpr (kSecond) leftWinner(P, x, a.s_out, a.n, a.vb, a.ve, a.s_min);
+        if constexpr (kSecond) leftWinner(K.wta, Q, x, a.s_out, a.n, a.vb, a.ve, a.s_min);
       }
-      if constexpr (kSecond) finishRow(P, y);
+      if (lanes > 1) Q.progress.store(row0 + W, std::memory_order_release);
+      if constexpr (kSecond) finishRow(K.wta_right, Q, y);
     }
     if constexpr (!kSecond) detail::storeFence();
   }
 
   /// Left winner of column x (sums s of its span): integer disparity or invalid, and the sums
   /// for the sub-pixel fit.
-  void leftWinner(Pass& P, int x, const std::uint16_t* s, int n, int vb, int ve,
+  template <class Wta>
+  void leftWinner(Wta wta, Lane& P, int x, const std::uint16_t* s, int n, int vb, int ve,
                   std::uint16_t s_min) {
     const auto ux = std::size_t(x);
-    const detail::WtaResult r = detail::wtaColumn<I>(s, n, vb, ve, s_min);
+    const detail::WtaResult r = wta(s, n, vb, ve, s_min);
     // Written with selects rather than early returns: validity is data dependent and would
     // mispredict.
     const long u = params_.uniqueness;
@@ -705,7 +795,8 @@ class SemiGlobalMatcher {
   }
 
   /// Right WTA of the row, left-right check, sub-pixel refinement; writes the output rows.
-  void finishRow(Pass& P, int y) {
+  template <class WtaRight>
+  void finishRow(WtaRight wta_right, Lane& P, int y) {
     const int W = width_;
     const Layout& L = layout_;
     std::uint16_t* rc = P.rc.data() + 2 * kCostChunk;
@@ -713,7 +804,7 @@ class SemiGlobalMatcher {
     std::fill(P.rc.data(), P.rc.data() + W + 4 * kCostChunk, detail::kInfCost);
     std::fill(P.rd.data(), P.rd.data() + W + 4 * kCostChunk, kInvalidDisparity);
     detail::RowSpans spans{W, L.d_base, L.sb.data(), L.se.data(), L.off.data()};
-    detail::wtaRightRow<I>(P.srow.data(), spans, rc, rd);
+    wta_right(P.srow.data(), spans, rc, rd);
     std::int16_t* dr_out = right_disp_.row(y);
     for (int xr = 0; xr < W; ++xr) {
       const int j = W - 1 - xr;
@@ -721,7 +812,8 @@ class SemiGlobalMatcher {
     }
     std::int16_t* out = out_->row(y);
     // With the median the check runs after filtering (computeLevel); else here, on integers.
-    const int lr = params_.median || params_.lr_max_diff < 0 ? -1 : int(params_.lr_max_diff);
+    const PostprocessParams& pp = params_.post;
+    const int lr = pp.median || pp.lr_max_diff < 0 ? -1 : int(pp.lr_max_diff);
     for (int x = 0; x < W; ++x) {
       // Selects instead of branches (validity is data dependent).
       const auto ux = std::size_t(x);
@@ -756,6 +848,7 @@ class SemiGlobalMatcher {
 
   SgmParams params_;
   Cost cost_;
+  Isa isa_ = Isa::Scalar;
   SgmTimings timings_;
   int width_ = 0, height_ = 0;
   Layout layout_;
@@ -773,9 +866,10 @@ class SemiGlobalMatcher {
   ImageView<const std::uint8_t> left_;
   DisparityImage* out_ = nullptr;
   DisparityImage right_disp_;
-  PostprocessWorkspace post_;
-  RegionVotingWorkspace voting_ws_;
+  DisparityPostprocessor post_;  ///< the post-processing stage (params_.post)
   std::unique_ptr<detail::ThreadTeam> team_;
+  int threads_ = 1;                 ///< threads of the current compute()
+  std::atomic<bool> abort_{false};  ///< a worker failed: the others stop waiting
   // Hierarchical costs: image pyramids, per-level disparities and ranges.
   std::vector<Image<std::uint8_t>> pyr_left_, pyr_right_;
   std::vector<DisparityImage> level_disp_;

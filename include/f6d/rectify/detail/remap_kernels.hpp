@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// @brief Row kernels of f6d::remap (rectify/remap.hpp): the scalar reference and the SSE2,
-/// AVX2 and AVX-512BW paths, each bit-exact with the reference.
+/// @brief Kernels of f6d::remap (rectify/remap.hpp): the scalar reference and the SSE2, AVX2
+/// and AVX-512 paths, each bit-exact with the reference.
 ///
 /// Table entry of one output pixel (see RemapTable):
 /// - `xy`   (uint32): x0 | y0 << 16, the top-left source pixel of the 2x2 footprint, with
@@ -21,9 +21,13 @@
 /// where the row of RemapTable::validMask() (`valid`, 0 or 255 per pixel) is 0; the AVX2 and
 /// AVX-512 paths mask their gathers (offset < 0) and take `fill` as the gathered value.
 ///
-/// SIMD paths are compiled in when the compiler targets them (__SSE2__, __AVX2__,
-/// __AVX512BW__); the scalar reference is always available. The vector paths need the source
-/// stride (elements) in [2, 32767] (offsets are formed with a 16-bit multiply-add); remap()
+/// Instruction sets (f6d/core/simd.hpp): the SSE2 path is the x86-64 baseline; the AVX2 and
+/// AVX-512 paths are compiled into every GCC / Clang x86-64 build inside target regions
+/// (F6D_TARGET_AVX2_BEGIN / F6D_TARGET_AVX512_BEGIN), whatever -march says, and chosen at run
+/// time. Each path has a row kernel (rowAvx2, ...) and a block kernel (rowsAvx2, ...) that loops
+/// over output rows inside the same region, so the row kernel is inlined into it with its
+/// target and remap() dispatches once per block of rows (rowsKernel()). The vector paths need the
+/// source stride (elements) in [2, 32767] (offsets are formed with a 16-bit multiply-add); remap()
 /// falls back to the scalar kernel otherwise.
 ///
 /// Memory access: the vector paths read 4 bytes at (x0, y0) and 4 bytes ending at
@@ -37,12 +41,7 @@
 #include <cstdint>
 #include <cstring>
 
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
-#if defined(__AVX2__) || defined(__AVX512BW__)
-#include <immintrin.h>
-#endif
+#include "f6d/core/simd.hpp"
 
 namespace f6d::detail::remap {
 
@@ -52,6 +51,22 @@ inline constexpr int kShift = 2 * kFracBits;  ///< weights sum to 2^14
 inline constexpr int kRound = 1 << (kShift - 1);
 inline constexpr std::uint32_t kInvalidEntry = 0xffff0000u;
 inline constexpr std::ptrdiff_t kMaxSimdStride = 32767;
+
+/// The operands of one remap call: table rows, source and output (strides in elements).
+struct Rows {
+  const std::uint32_t* xy = nullptr;
+  const std::uint16_t* frac = nullptr;
+  const std::uint8_t* valid = nullptr;
+  const std::uint8_t* src = nullptr;
+  std::uint8_t* dst = nullptr;
+  std::ptrdiff_t xy_stride = 0, frac_stride = 0, valid_stride = 0, src_stride = 0, dst_stride = 0;
+  int width = 0;
+  std::uint8_t fill = 0;
+};
+
+/// A block kernel (rowsScalar, rowsSse2, rowsAvx2, rowsAvx512): output rows [y0, y1), each
+/// with the row kernel of the same instruction set.
+using RowsFn = void (*)(const Rows&, int, int);
 
 /// Scalar reference: n output pixels of one row.
 /// `valid` (the row of RemapTable::validMask()) is not read: the scalar path tests the entry.
@@ -75,8 +90,13 @@ inline void rowScalar(const std::uint32_t* xy, const std::uint16_t* frac,
   }
 }
 
-#if defined(__SSE2__)
-inline constexpr bool kHaveSse2 = true;
+inline void rowsScalar(const Rows& r, int y0, int y1) {
+  for (int y = y0; y < y1; ++y)
+    rowScalar(r.xy + y * r.xy_stride, r.frac + y * r.frac_stride, r.valid + y * r.valid_stride,
+              r.src, r.src_stride, r.dst + y * r.dst_stride, r.width, r.fill);
+}
+
+#if F6D_HAVE_SSE2
 
 /// Unaligned 16-bit load (p[0] | p[1] << 8 on little-endian x86).
 inline std::uint16_t load16(const std::uint8_t* p) noexcept {
@@ -146,12 +166,16 @@ inline void rowSse2(const std::uint32_t* xy, const std::uint16_t* frac, const st
   }
   rowScalar(xy + i, frac + i, valid + i, src, stride, dst + i, n - i, fill);
 }
-#else
-inline constexpr bool kHaveSse2 = false;
-#endif
 
-#if defined(__AVX2__)
-inline constexpr bool kHaveAvx2 = true;
+inline void rowsSse2(const Rows& r, int y0, int y1) {
+  for (int y = y0; y < y1; ++y)
+    rowSse2(r.xy + y * r.xy_stride, r.frac + y * r.frac_stride, r.valid + y * r.valid_stride, r.src,
+            r.src_stride, r.dst + y * r.dst_stride, r.width, r.fill);
+}
+#endif  // F6D_HAVE_SSE2
+
+#if F6D_HAVE_AVX2
+F6D_TARGET_AVX2_BEGIN
 
 /// AVX2: two masked 32-bit gathers per 8 pixels (row y0 at x0, row y0 + 1 ending at x0 + 1),
 /// one word blend gives (p00, p01, p10, p11) per lane; pixels biased to signed bytes so that
@@ -205,12 +229,17 @@ inline void rowAvx2(const std::uint32_t* xy, const std::uint16_t* frac, const st
   }
   rowScalar(xy + i, frac + i, valid + i, src, stride, dst + i, n - i, fill);
 }
-#else
-inline constexpr bool kHaveAvx2 = false;
-#endif
 
-#if defined(__AVX512BW__)
-inline constexpr bool kHaveAvx512 = true;
+inline void rowsAvx2(const Rows& r, int y0, int y1) {
+  for (int y = y0; y < y1; ++y)
+    rowAvx2(r.xy + y * r.xy_stride, r.frac + y * r.frac_stride, r.valid + y * r.valid_stride, r.src,
+            r.src_stride, r.dst + y * r.dst_stride, r.width, r.fill);
+}
+F6D_TARGET_END
+#endif  // F6D_HAVE_AVX2
+
+#if F6D_HAVE_AVX512
+F6D_TARGET_AVX512_BEGIN
 
 /// AVX-512BW: the AVX2 scheme on 16 pixels per vector with mask-register gathers; the tail is
 /// done with masked loads and stores.
@@ -258,8 +287,33 @@ inline void rowAvx512(const std::uint32_t* xy, const std::uint16_t* frac,
     _mm512_mask_cvtepi32_storeu_epi8(dst + i, lanes, sixteen(i, lanes));
   }
 }
-#else
-inline constexpr bool kHaveAvx512 = false;
+
+inline void rowsAvx512(const Rows& r, int y0, int y1) {
+  for (int y = y0; y < y1; ++y)
+    rowAvx512(r.xy + y * r.xy_stride, r.frac + y * r.frac_stride, r.valid + y * r.valid_stride,
+              r.src, r.src_stride, r.dst + y * r.dst_stride, r.width, r.fill);
+}
+F6D_TARGET_END
+#endif  // F6D_HAVE_AVX512
+
+/// The block kernel of `isa` (Scalar where `isa` is not compiled in; the caller checks).
+inline RowsFn rowsKernel(Isa isa) noexcept {
+  switch (isa) {
+#if F6D_HAVE_AVX512
+    case Isa::Avx512:
+      return &rowsAvx512;
 #endif
+#if F6D_HAVE_AVX2
+    case Isa::Avx2:
+      return &rowsAvx2;
+#endif
+#if F6D_HAVE_SSE2
+    case Isa::Sse2:
+      return &rowsSse2;
+#endif
+    default:
+      return &rowsScalar;
+  }
+}
 
 }  // namespace f6d::detail::remap

@@ -12,10 +12,16 @@
 /// change of intensities (gain, offset, gamma), hence robust to the radiometric differences of
 /// two cameras and to vignetting that varies slowly over the window.
 ///
+/// Variants elsewhere: right windows sheared by a disparity gradient (ShearedCensusCost,
+/// sheared_census.hpp), and, for this or any cost, the costs near a favoured disparity lowered
+/// (DisparityPriorCost, disparity_prior.hpp). Here: per-column row steps (setColumnSteps, or
+/// CensusParams::lens_step with setLensResolution) and right descriptors shifted per pixel
+/// (setRightColumnShift).
+///
 /// Policy of the matching-cost concept (cost/concept.hpp), cost_type = std::uint8_t.
 /// costRow() is vectorised for AVX-512 (VPOPCNTDQ), AVX2 (nibble look-up popcount) and SSE2
 /// (SWAR popcount, the x86-64 baseline), each tested bit-exact against the scalar reference
-/// (costRowIsa<Isa::Scalar>).
+/// (costRowIsa<Isa::Scalar>); isa() says which one costRow() runs (f6d/core/simd.hpp).
 ///
 /// Threading: prepare(left, right, team, threads) transforms the two images on two threads
 /// (results independent of the thread count); costRow() is const and re-entrant.
@@ -30,10 +36,11 @@
 #include <vector>
 
 #include "f6d/core/error.hpp"
+#include "f6d/core/simd.hpp"
+#include "f6d/core/thread_team.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/stereo/cost/concept.hpp"
-#include "f6d/stereo/detail/isa.hpp"
-#include "f6d/stereo/detail/thread_team.hpp"
+#include "f6d/stereo/cost/policy_base.hpp"
 
 namespace f6d::stereo {
 
@@ -56,6 +63,12 @@ struct CensusParams {
   /// compares pixels that carry independent information.
   int step_x = 1;
   int step_y = 1;
+  /// Window rows spaced by the lens's resolution (0: off, step_y everywhere): in column x the
+  /// rows are k(x) = clamp(round(lens_step / s(x)), 1, kMaxCensusColumnStep) apart, s(x) the
+  /// source (lens) pixels one rectified row spans there (CensusCost::setLensResolution, which
+  /// the pipeline's matcher adapter calls once per rig; 1 / 1.8 in the middle of the paper's
+  /// cylinder, 1 / 5 at 75 degrees azimuth). In [0, 16].
+  double lens_step = 0.0;
 
   int extentX() const { return (window_width - 1) * step_x + 1; }   ///< columns spanned
   int extentY() const { return (window_height - 1) * step_y + 1; }  ///< rows spanned
@@ -77,6 +90,8 @@ struct CensusParams {
             window_width, "x", window_height, " samples, step ", step_x, "x", step_y, ")");
     require(bits() <= 64, "CensusParams: window ", window_width, "x", window_height, " needs ",
             bits(), " descriptor bits, at most 64 are supported");
+    require(std::isfinite(lens_step) && lens_step >= 0.0 && lens_step <= 16.0,
+            "CensusParams: lens_step must be in [0, 16], got ", lens_step);
   }
 };
 
@@ -99,20 +114,6 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
                      Image<std::uint8_t>& padded, int reverse_pad = 0,
                      const std::uint8_t* column_step_y = nullptr);
 
-/// @brief Census descriptors of `img` with a per-pixel affine window: the sample of window
-/// offset (dx, dy) of pixel (x, y) is taken, bilinearly interpolated, at
-/// (x + dx (1 - gx(x, y)) - dy gy(x, y), y + dy) (positions to 1/256 px, gradients clamped to
-/// +-64), borders replicated. With gx, gy the
-/// disparity gradient of a plane (d(x + dx, y + dy) = d + gx dx + gy dy), these are the right
-/// image's samples that correspond to a square left window on that plane: the window of a
-/// slanted surface (the road) matches without the fronto-parallel bias. Output layout as
-/// censusTransform with `reverse_pad`. gx = gy = 0 gives the descriptors of censusTransform;
-/// non-finite values count as 0.
-template <class D = std::uint64_t>
-void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParams& p,
-                            ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
-                            int reverse_pad = 0);
-
 namespace detail {
 /// The sample offsets of a descriptor, one per bit in bit order (most significant first):
 /// raster order over the window without the centre (Full), with it (Mean), or its first half
@@ -133,17 +134,8 @@ inline int censusOffsets(const CensusParams& p, int* ox, int* oy) {
   return n;
 }
 
-template <class D>
-void shearedCensusRows(ImageView<const std::uint8_t> img, const CensusParams& p,
-                       ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
-                       int reverse_pad, int y0, int y1);
-template <class D>
-void shearedCensusSetup(ImageView<const std::uint8_t> img, const CensusParams& p,
-                        ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
-                        int reverse_pad);
 }  // namespace detail
 
-/// @brief The census matching cost (see the file comment).
 namespace detail {
 /// Rows of an image stored reversed and padded (column j + pad = image column w - 1 - j) are
 /// shifted per pixel: new(c) = old(clamp(c - g(c, y))), for the image rows y0..y1 of g, each
@@ -170,34 +162,41 @@ void shiftReversedRows(Image<T>& img, ImageView<const std::int16_t> g, int pad, 
 }  // namespace detail
 
 namespace detail {
-/// CensusCost::setDisparityPrior on one cost row: c[x] the prior's disparity of column x.
-template <class T>
-void applyDisparityPrior(const float* c, int lambda, const CostRowLayout& layout, T* out) {
-  for (int x = 0; x < layout.width; ++x) {
-    const float cx = c[x];
-    if (!std::isfinite(cx)) continue;
-    const float fl = std::floor(cx);
-    const int k0 = int(fl) - layout.d_base;
-    const int a = int(std::lround(float(lambda) * (cx - fl)));  // weight of k0 + 1
-    const int lam[2] = {lambda - a, a};
-    for (int i = 0; i < 2; ++i) {
-      const int k = k0 + i;
-      if (lam[i] == 0 || k < layout.valid_begin[x] || k >= layout.valid_end[x]) continue;
-      T& v = out[layout.offset[x] + k - layout.span_begin[x]];
-      v = T(std::max(0, int(v) - lam[i]));
-    }
+/// Per column, the census row step of CensusParams::lens_step for `source_per_row` source
+/// pixels per rectified row (1 where it is not positive).
+inline std::vector<std::uint8_t> lensColumnSteps(double lens_step,
+                                                 const std::vector<double>& source_per_row) {
+  std::vector<std::uint8_t> k(source_per_row.size(), std::uint8_t(1));
+  for (std::size_t x = 0; x < k.size(); ++x) {
+    const double s = source_per_row[x];
+    if (!(s > 1e-9)) continue;
+    const long v = std::lround(lens_step / s);
+    k[x] = std::uint8_t(std::clamp<long>(v, 1, kMaxCensusColumnStep));
   }
+  return k;
 }
 }  // namespace detail
 
-class CensusCost {
+class ShearedCensusCost;
+
+/// @brief The census matching cost (see the file comment).
+class CensusCost : public CostPolicy<CensusCost> {
  public:
   using cost_type = std::uint8_t;
   static constexpr const char* kName = "census";
   /// Columns of replicated descriptors on each side of the reversed right descriptor rows.
   static constexpr int kPad = kCostChunk;
 
-  explicit CensusCost(CensusParams params = {}) : params_(params) { params_.validate(); }
+  /// Throws InvalidArgument for bad parameters or an instruction set that is not usable here.
+  explicit CensusCost(CensusParams params = {}, Isa isa = bestIsa())
+      : params_(params), isa_(checkedIsa(isa, "CensusCost")) {
+    params_.validate();
+  }
+
+  /// Instruction set of costRow() (f6d/core/simd.hpp); setIsa throws InvalidArgument when it is
+  /// not usable here.
+  Isa isa() const noexcept { return isa_; }
+  void setIsa(Isa isa) { isa_ = checkedIsa(isa, "CensusCost"); }
 
   const CensusParams& params() const noexcept { return params_; }
   /// Changes the window; takes effect at the next prepare(). Throws InvalidArgument.
@@ -207,30 +206,18 @@ class CensusCost {
   }
   int maxCost() const noexcept { return params_.bits(); }
 
-  /// @brief Windows of the right image sheared by a disparity gradient field (gx, gy), one
-  /// value per right pixel (shearedCensusTransform): the cost of a plane with that gradient
-  /// (e.g. the road; pipeline/ground_plane.hpp). Empty views switch it off (the default). The
-  /// views must outlive the next prepare(), whose images must have their size.
-  void setRightShear(ImageView<const float> gx, ImageView<const float> gy) {
-    require(gx.empty() == gy.empty(), "CensusCost::setRightShear: give both gx and gy or none");
-    if (!gx.empty()) requireSameSize(gx, gy, "CensusCost::setRightShear");
-    shear_gx_ = gx;
-    shear_gy_ = gy;
-  }
-  bool sheared() const noexcept { return !shear_gx_.empty(); }
-
   /// @brief Right descriptors shifted per pixel after the transform: R'(x, y) = R(x - g(x, y), y)
   /// (clamped to the image), so that the cost at disparity r compares the left window with
   /// the right window at x - r - g(x - r, y) -- windows of the unwarped image, unlike matching
-  /// a warped image (StereoPipeline::Params::ground_warp). Empty switches it off. The view
-  /// must outlive the next prepare(), whose images must have its size. Not with a shear.
+  /// a warped image (RoadAligned in pipeline/road_aligned.hpp). Empty switches it off. The
+  /// view must outlive the next prepare(), whose images must have its size.
   void setRightColumnShift(ImageView<const std::int16_t> g) { shift_ = g; }
 
   /// @brief Vertical sample step per column, replacing params().step_y: the rows of the window
   /// of a left pixel in column x are step_left[x] apart, those of a right pixel in column x
-  /// step_right[x] apart (censusTransform's column_step_y; e.g. the rows the rectification
-  /// stretches one lens pixel over, pipeline's census_lens_steps). Each in [1,
-  /// kMaxCensusColumnStep]; empty vectors switch it off. Sizes are checked by prepare().
+  /// step_right[x] apart (censusTransform's column_step_y; setLensResolution derives them
+  /// from the lens). Each in [1, kMaxCensusColumnStep]; empty vectors switch it off. Sizes are
+  /// checked by prepare().
   void setColumnSteps(std::vector<std::uint8_t> step_left, std::vector<std::uint8_t> step_right) {
     require(step_left.size() == step_right.size(),
             "CensusCost::setColumnSteps: left and right steps differ in length (", step_left.size(),
@@ -239,42 +226,22 @@ class CensusCost {
     step_right_ = std::move(step_right);
   }
   bool columnSteps() const noexcept { return !step_left_.empty(); }
+  /// @brief With CensusParams::lens_step > 0, the column steps of the lens's resolution: per
+  /// column of each side, the source pixels one rectified row spans (0: unknown, step 1;
+  /// DenseStereoTraits' prepare gives them from the rectification). No effect with lens_step
+  /// 0. Applies the params() of now (call it again after setParams).
+  void setLensResolution(const std::vector<double>& left, const std::vector<double>& right) {
+    if (params_.lens_step > 0.0)
+      setColumnSteps(detail::lensColumnSteps(params_.lens_step, left),
+                     detail::lensColumnSteps(params_.lens_step, right));
+  }
   const std::vector<std::uint8_t>& columnStepsLeft() const noexcept { return step_left_; }
   const std::vector<std::uint8_t>& columnStepsRight() const noexcept { return step_right_; }
 
-  /// Census descriptors of both images (the right ones stored reversed and padded so that the
-  /// cost row is a contiguous scan). Throws InvalidArgument for empty or mismatched images.
-  void prepare(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right) {
-    detail::ThreadTeam* none = nullptr;
-    prepareImpl(left, right, none, 1);
-  }
-  /// prepare() with the left and the right transform on two threads of `team` (the concept's
-  /// optional form, used by the matchers).
-  void prepare(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
-               detail::ThreadTeam& team, int threads) {
-    detail::ThreadTeam* t = &team;
-    prepareImpl(left, right, t, threads);
-  }
-
-  /// Cost row of row y in `layout` (the concept's costRow), with the widest compiled ISA.
-  void costRow(int y, const CostRowLayout& layout, cost_type* out) const {
-    costRowIsa<kBestIsa>(y, layout, out);
-    if (prior_lambda_ > 0) detail::applyDisparityPrior(prior_.row(y), prior_lambda_, layout, out);
-  }
-
-  /// @brief A unary prior on the disparity (e.g. the road's, StereoPipeline::Params::
-  /// ground_prior): in pixel (x, y) with a finite c = centre(x, y), the costs of the two
-  /// integer disparities around c are lowered by lambda (1 - |d - c|) (rounded, a tent one
-  /// disparity wide that keeps the sub-pixel position of c), clamped at 0. Costs elsewhere are
-  /// unchanged. The view must outlive the matching and have the images' size (checked by
-  /// prepare()); lambda 0 or an empty view switches it off. Throws InvalidArgument for lambda
-  /// outside [0, maxCost()].
-  void setDisparityPrior(ImageView<const float> centre, int lambda) {
-    require(lambda >= 0 && lambda <= maxCost(),
-            "CensusCost::setDisparityPrior: lambda must be in [0, ", maxCost(), "], got ", lambda);
-    prior_ = centre;
-    prior_lambda_ = centre.empty() ? 0 : lambda;
-  }
+  // prepare(left, right) and its team form (the left and the right transform on two
+  // threads), and costRow() with the kernels of isa(): CostPolicy. Census descriptors of both
+  // images, the right ones stored reversed and padded so that the cost row is a contiguous
+  // scan. Throws InvalidArgument for empty or mismatched images.
 
   /// costRow() with an explicit instruction set (tests compare them bit for bit).
   template <Isa I>
@@ -300,50 +267,35 @@ class CensusCost {
   }
 
  private:
+  friend class CostPolicy<CensusCost>;
+  friend class ShearedCensusCost;  // writes its sheared right descriptors into this layout
+
   void prepareImpl(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
                    detail::ThreadTeam* team, int threads) {
     requireStereoPair(left, right, "CensusCost::prepare");
     width_ = left.width();
     height_ = left.height();
     narrow_ = params_.bits() <= 32;
-    if (sheared())
-      requireSameSize(right, shear_gx_, "CensusCost::prepare (right image and shear field)");
     const std::uint8_t* sl = nullptr;
     const std::uint8_t* sr = nullptr;
     if (columnSteps()) {
       require(step_left_.size() == std::size_t(width_),
               "CensusCost::prepare: column steps for width ", step_left_.size(),
               ", images of width ", width_);
-      require(!sheared(), "CensusCost: column steps and a shear cannot be combined");
       sl = step_left_.data();
       sr = step_right_.data();
     }
-    if (sheared()) {
-      if (narrow_)
-        detail::shearedCensusSetup(right, params_, shear_gx_, shear_gy_, right32_, kPad);
-      else
-        detail::shearedCensusSetup(right, params_, shear_gx_, shear_gy_, right_rev_, kPad);
-    }
-    // The sheared right transform is the slow part: worker 0 does the left transform and the
-    // first quarter of the sheared rows, worker 1 the rest (rows are independent).
-    const int h = right.height(), split = h / 4;
     auto work = [&](int i) {
       if (narrow_) {
         if (i == 0)
           censusTransform(left, params_, left32_, padded_[0], 0, sl);
-        else if (!sheared())
+        else
           censusTransform(right, params_, right32_, padded_[1], kPad, sr);
-        if (sheared())
-          detail::shearedCensusRows(right, params_, shear_gx_, shear_gy_, right32_, kPad,
-                                    i == 0 ? 0 : split, i == 0 ? split : h);
       } else {
         if (i == 0)
           censusTransform(left, params_, left_desc_, padded_[0], 0, sl);
-        else if (!sheared())
+        else
           censusTransform(right, params_, right_rev_, padded_[1], kPad, sr);
-        if (sheared())
-          detail::shearedCensusRows(right, params_, shear_gx_, shear_gy_, right_rev_, kPad,
-                                    i == 0 ? 0 : split, i == 0 ? split : h);
       }
     };
     if (team)
@@ -352,11 +304,8 @@ class CensusCost {
       work(0);
       work(1);
     }
-    if (prior_lambda_ > 0)
-      requireSameSize(left, prior_, "CensusCost::prepare (left image and disparity prior)");
     if (!shift_.empty()) {
       requireSameSize(right, shift_, "CensusCost::prepare (right image and column shift)");
-      require(!sheared(), "CensusCost: a column shift and a shear cannot be combined");
       if (narrow_)
         detail::shiftReversedRows(right32_, shift_, kPad, 0, height_, 1, shift_row_);
       else
@@ -365,20 +314,15 @@ class CensusCost {
   }
 
   CensusParams params_;
+  Isa isa_ = Isa::Scalar;
   int width_ = 0, height_ = 0;
   Image<std::uint64_t> left_desc_, right_rev_;  // descriptors of more than 32 bits
   Image<std::uint32_t> left32_, right32_;       // of at most 32 bits (half the memory and work)
   bool narrow_ = false;
   Image<std::uint8_t> padded_[2];
-  ImageView<const float> shear_gx_, shear_gy_;
   ImageView<const std::int16_t> shift_;
-  std::vector<std::uint64_t> shift_row_;
+  std::vector<std::uint64_t> shift_row_;              // one row of descriptors (reused)
   std::vector<std::uint8_t> step_left_, step_right_;  // per-column vertical steps (or empty)
-  ImageView<const float> prior_;                      // setDisparityPrior
-  int prior_lambda_ = 0;                              // one row of descriptors (reused)
-
-  template <Isa I>
-  void costRow32(int y, const CostRowLayout& layout, cost_type* out) const;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -504,110 +448,6 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
 
 namespace detail {
 
-/// Rows [y0, y1) of shearedCensusTransform into `out` (already sized). Positions in fixed point
-/// with 8 fractional bits: the sample of offset (ox, oy) of column x is at
-/// (256 x + ox SX - oy SY) / 256 with SX = round(256 (1 - gx)), SY = round(256 gy), linearly
-/// interpolated along the row (weights a / 256), clamped to the row's ends.
-template <class D>
-void shearedCensusRows(ImageView<const std::uint8_t> img, const CensusParams& p,
-                       ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
-                       int reverse_pad, int y0, int y1) {
-  const int w = img.width(), h = img.height();
-  int ox[64], oy[64];
-  const int n = censusOffsets(p, ox, oy);
-  const CensusMode mode = p.mode;
-  const std::uint8_t* rows_a[64];
-  const std::uint8_t* rows_b[64];
-  const std::int32_t last = w - 1;
-  // value * 256 at fixed-point position q (8 fractional bits) of `row`.
-  const auto sample = [last](const std::uint8_t* row, std::int32_t q) -> std::int32_t {
-    const std::int32_t x0 = q >> 8;  // floor (arithmetic shift)
-    if (x0 < 0) return std::int32_t(row[0]) << 8;
-    if (x0 >= last) return std::int32_t(row[last]) << 8;
-    const std::int32_t a = q & 255;
-    return std::int32_t(row[x0]) * (256 - a) + std::int32_t(row[x0 + 1]) * a;
-  };
-  // Gradients beyond +-64 px/px are clamped (no overflow of the fixed-point positions).
-  const auto fixed = [](float g, float none) {
-    const float v = std::isfinite(g) ? std::clamp(g, -64.f, 64.f) : none;
-    return std::int32_t(std::lround(v * 256.f));
-  };
-  for (int y = y0; y < y1; ++y) {
-    for (int i = 0; i < n; ++i) {
-      rows_a[i] = img.row(std::clamp(y + oy[i], 0, h - 1));
-      rows_b[i] = img.row(std::clamp(y - oy[i], 0, h - 1));
-    }
-    const std::uint8_t* centre_row = img.row(y);
-    const float* grow_x = gx.row(y);
-    const float* grow_y = gy.row(y);
-    D* orow = out.row(y);
-    std::int32_t va[64];
-    for (int x = 0; x < w; ++x) {
-      // A non-finite gradient (no plane there) counts as 0: the square window.
-      const std::int32_t SX = 256 - fixed(grow_x[x], 0.f), SY = fixed(grow_y[x], 0.f);
-      const std::int32_t base = std::int32_t(x) << 8;
-      std::uint64_t acc = 0;
-      if (mode == CensusMode::CenterSymmetric) {
-        for (int i = 0; i < n; ++i) {
-          const std::int32_t d = ox[i] * SX - oy[i] * SY;
-          acc = (acc << 1) | (sample(rows_a[i], base + d) < sample(rows_b[i], base - d) ? 1u : 0u);
-        }
-      } else if (mode == CensusMode::Full) {
-        const std::int32_t c = std::int32_t(centre_row[x]) << 8;
-        for (int i = 0; i < n; ++i)
-          acc = (acc << 1) | (sample(rows_a[i], base + ox[i] * SX - oy[i] * SY) < c ? 1u : 0u);
-      } else {
-        std::int64_t sum = 0;
-        for (int i = 0; i < n; ++i) {
-          va[i] = sample(rows_a[i], base + ox[i] * SX - oy[i] * SY);
-          sum += va[i];
-        }
-        // The rounded mean of censusTransform (grey values): compare 256 a < 256 m.
-        const std::int64_t m = ((sum + 128) / 256 + n / 2) / n;
-        for (int i = 0; i < n; ++i) acc = (acc << 1) | (std::int64_t(va[i]) < 256 * m ? 1u : 0u);
-      }
-      if (reverse_pad == 0)
-        orow[x] = D(acc);
-      else
-        orow[reverse_pad + (w - 1 - x)] = D(acc);
-    }
-    if (reverse_pad > 0) {
-      D* o = orow + reverse_pad;
-      for (int j = -reverse_pad; j < 0; ++j) o[j] = o[0];
-      for (int j = w; j < w + reverse_pad; ++j) o[j] = o[w - 1];
-    }
-  }
-}
-
-/// Checks and sizing of shearedCensusTransform.
-template <class D>
-void shearedCensusSetup(ImageView<const std::uint8_t> img, const CensusParams& p,
-                        ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
-                        int reverse_pad) {
-  static_assert(std::is_same_v<D, std::uint64_t> || std::is_same_v<D, std::uint32_t>,
-                "shearedCensusTransform: descriptors are uint64 or uint32");
-  require(sizeof(D) == 8 || p.bits() <= 32, "shearedCensusTransform: ", p.bits(),
-          " descriptor bits do not fit 32-bit descriptors");
-  requireNonEmpty(img, "shearedCensusTransform");
-  requireSameSize(img, gx, "shearedCensusTransform (image and gx)");
-  requireSameSize(img, gy, "shearedCensusTransform (image and gy)");
-  require(reverse_pad >= 0, "shearedCensusTransform: reverse_pad must be >= 0, got ", reverse_pad);
-  p.validate();
-  out.resize(img.width() + 2 * reverse_pad, img.height());
-}
-
-}  // namespace detail
-
-template <class D>
-void shearedCensusTransform(ImageView<const std::uint8_t> img, const CensusParams& p,
-                            ImageView<const float> gx, ImageView<const float> gy, Image<D>& out,
-                            int reverse_pad) {
-  detail::shearedCensusSetup(img, p, gx, gy, out, reverse_pad);
-  detail::shearedCensusRows(img, p, gx, gy, out, reverse_pad, 0, img.height());
-}
-
-namespace detail {
-
 inline int popcount64(std::uint64_t v) noexcept {
 #if defined(__GNUC__)
   return __builtin_popcountll(v);
@@ -616,7 +456,7 @@ inline int popcount64(std::uint64_t v) noexcept {
 #endif
 }
 
-#if F6D_STEREO_HAVE_SSE2
+#if F6D_HAVE_SSE2
 /// Bit counts of every byte of v (SWAR: pairs, nibbles, bytes; each result in [0, 8]).
 inline __m128i popcountEpi8Sse2(__m128i v) {
   const __m128i m1 = _mm_set1_epi8(0x55), m2 = _mm_set1_epi8(0x33), m4 = _mm_set1_epi8(0x0f);
@@ -651,7 +491,39 @@ inline __m128i censusCost16Sse2(__m128i l, const std::uint32_t* r) {
 }
 #endif
 
-#if F6D_STEREO_HAVE_AVX2
+// Cost rows: lrow the left descriptors of the row, rrow the reversed right ones positioned so
+// that (rrow - x)[k] is the right descriptor at x - (d_base + k).
+
+/// Scalar reference (D = uint64 or uint32 descriptors).
+template <class D>
+inline void censusCostRowScalar(const D* lrow, const D* rrow, const CostRowLayout& layout,
+                                std::uint8_t* out) {
+  for (int x = 0; x < layout.width; ++x) {
+    const int sb = layout.span_begin[x], se = layout.span_end[x];
+    std::uint8_t* o = out + layout.offset[x] - sb;
+    const D* r = rrow - x;
+    for (int k = sb; k < se; ++k) o[k] = std::uint8_t(popcount64(std::uint64_t(lrow[x] ^ r[k])));
+  }
+}
+
+#if F6D_HAVE_SSE2
+template <class D>
+inline void censusCostRowSse2(const D* lrow, const D* rrow, const CostRowLayout& layout,
+                              std::uint8_t* out) {
+  for (int x = 0; x < layout.width; ++x) {
+    const int sb = layout.span_begin[x], se = layout.span_end[x];
+    std::uint8_t* o = out + layout.offset[x] - sb;
+    const D* r = rrow - x;
+    const __m128i vl = sizeof(D) == 8 ? _mm_set1_epi64x(static_cast<long long>(lrow[x]))
+                                      : _mm_set1_epi32(static_cast<int>(lrow[x]));
+    for (int k = sb; k < se; k += 16)
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(o + k), censusCost16Sse2(vl, r + k));
+  }
+}
+#endif
+
+#if F6D_HAVE_AVX2
+F6D_TARGET_AVX2_BEGIN
 /// Popcount of each 64-bit lane (nibble look-up table, Mula's method).
 inline __m256i popcountEpi64Avx2(__m256i v) {
   const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2,
@@ -679,153 +551,139 @@ inline __m256i censusCost16Avx2(__m256i l, const std::uint64_t* r) {
   const __m256i q = _mm256_packus_epi32(p01, p23);
   return _mm256_permutevar8x32_epi32(q, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7));
 }
+
+inline void censusCostRowAvx2(const std::uint64_t* lrow, const std::uint64_t* rrow,
+                              const CostRowLayout& layout, std::uint8_t* out) {
+  for (int x = 0; x < layout.width; ++x) {
+    const int sb = layout.span_begin[x], se = layout.span_end[x];
+    std::uint8_t* o = out + layout.offset[x] - sb;
+    const std::uint64_t* r = rrow - x;
+    const __m256i vl = _mm256_set1_epi64x(static_cast<long long>(lrow[x]));
+    for (int k = sb; k < se; k += 32) {
+      const __m256i a = censusCost16Avx2(vl, r + k);
+      const __m256i b = censusCost16Avx2(vl, r + k + 16);
+      const __m256i p = _mm256_permute4x64_epi64(_mm256_packus_epi16(a, b), 0xD8);
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + k), p);
+    }
+  }
+}
+
+inline void censusCostRowAvx2(const std::uint32_t* lrow, const std::uint32_t* rrow,
+                              const CostRowLayout& layout, std::uint8_t* out) {
+  const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2,
+                                       1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
+  const __m256i low = _mm256_set1_epi8(0x0f);
+  const __m256i ones8 = _mm256_set1_epi8(1), ones16 = _mm256_set1_epi16(1);
+  for (int x = 0; x < layout.width; ++x) {
+    const int sb = layout.span_begin[x], se = layout.span_end[x];
+    std::uint8_t* o = out + layout.offset[x] - sb;
+    const std::uint32_t* r = rrow - x;
+    const __m256i vl = _mm256_set1_epi32(static_cast<int>(lrow[x]));
+    auto cnt = [&](const std::uint32_t* p) {  // 8 popcounts as dwords
+      const __m256i v =
+          _mm256_xor_si256(vl, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
+      const __m256i c8 =
+          _mm256_add_epi8(_mm256_shuffle_epi8(lut, _mm256_and_si256(v, low)),
+                          _mm256_shuffle_epi8(lut, _mm256_and_si256(_mm256_srli_epi16(v, 4), low)));
+      return _mm256_madd_epi16(_mm256_maddubs_epi16(c8, ones8), ones16);
+    };
+    for (int k = sb; k < se; k += 32) {
+      // dwords -> words (per 128-bit lane) -> bytes, then fix the lane order.
+      const __m256i w01 = _mm256_packus_epi32(cnt(r + k), cnt(r + k + 8));
+      const __m256i w23 = _mm256_packus_epi32(cnt(r + k + 16), cnt(r + k + 24));
+      const __m256i b = _mm256_packus_epi16(w01, w23);
+      const __m256i fixed =
+          _mm256_permutevar8x32_epi32(b, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + k), fixed);
+    }
+  }
+}
+F6D_TARGET_END
 #endif
+
+#if F6D_HAVE_AVX512
+F6D_TARGET_AVX512_BEGIN
+/// 64 costs at a time: eight vectors of eight 64-bit popcounts (each < 256) are merged
+/// byte-wise (vector i -> byte i of every qword), then one byte permutation transposes the
+/// 8x8 byte matrix into lane order.
+inline void censusCostRowAvx512(const std::uint64_t* lrow, const std::uint64_t* rrow,
+                                const CostRowLayout& layout, std::uint8_t* out) {
+  const __m512i transpose = _mm512_set_epi8(
+      63, 55, 47, 39, 31, 23, 15, 7, 62, 54, 46, 38, 30, 22, 14, 6, 61, 53, 45, 37, 29, 21, 13, 5,
+      60, 52, 44, 36, 28, 20, 12, 4, 59, 51, 43, 35, 27, 19, 11, 3, 58, 50, 42, 34, 26, 18, 10, 2,
+      57, 49, 41, 33, 25, 17, 9, 1, 56, 48, 40, 32, 24, 16, 8, 0);
+  for (int x = 0; x < layout.width; ++x) {
+    const int sb = layout.span_begin[x], se = layout.span_end[x];
+    std::uint8_t* o = out + layout.offset[x] - sb;
+    const std::uint64_t* r = rrow - x;
+    const __m512i vl = _mm512_set1_epi64(static_cast<long long>(lrow[x]));
+    for (int k = sb; k < se; k += 64) {
+      __m512i acc = _mm512_popcnt_epi64(_mm512_xor_si512(vl, _mm512_loadu_si512(r + k)));
+      for (int i = 1; i < 8; ++i) {
+        const __m512i c =
+            _mm512_popcnt_epi64(_mm512_xor_si512(vl, _mm512_loadu_si512(r + k + 8 * i)));
+        acc = _mm512_or_si512(acc, _mm512_maskz_slli_epi64(0xFF, c, unsigned(8 * i)));
+      }
+      _mm512_storeu_si512(o + k, _mm512_maskz_permutexvar_epi8(~0ULL, transpose, acc));
+    }
+  }
+}
+
+/// 64 costs: four vectors of sixteen 32-bit popcounts merged byte-wise (vector i -> byte i of
+/// every dword), then a byte permutation transposes the 4 x 16 matrix.
+inline void censusCostRowAvx512(const std::uint32_t* lrow, const std::uint32_t* rrow,
+                                const CostRowLayout& layout, std::uint8_t* out) {
+  const __m512i transpose = _mm512_set_epi8(
+      63, 59, 55, 51, 47, 43, 39, 35, 31, 27, 23, 19, 15, 11, 7, 3, 62, 58, 54, 50, 46, 42, 38, 34,
+      30, 26, 22, 18, 14, 10, 6, 2, 61, 57, 53, 49, 45, 41, 37, 33, 29, 25, 21, 17, 13, 9, 5, 1, 60,
+      56, 52, 48, 44, 40, 36, 32, 28, 24, 20, 16, 12, 8, 4, 0);
+  for (int x = 0; x < layout.width; ++x) {
+    const int sb = layout.span_begin[x], se = layout.span_end[x];
+    std::uint8_t* o = out + layout.offset[x] - sb;
+    const std::uint32_t* r = rrow - x;
+    const __m512i vl = _mm512_set1_epi32(static_cast<int>(lrow[x]));
+    for (int k = sb; k < se; k += 64) {
+      __m512i acc = _mm512_popcnt_epi32(_mm512_xor_si512(vl, _mm512_loadu_si512(r + k)));
+      for (int i = 1; i < 4; ++i) {
+        const __m512i c =
+            _mm512_popcnt_epi32(_mm512_xor_si512(vl, _mm512_loadu_si512(r + k + 16 * i)));
+        acc = _mm512_or_si512(acc, _mm512_maskz_slli_epi32(0xFFFF, c, unsigned(8 * i)));
+      }
+      _mm512_storeu_si512(o + k, _mm512_maskz_permutexvar_epi8(~0ULL, transpose, acc));
+    }
+  }
+}
+F6D_TARGET_END
+#endif
+
+/// The cost row with the kernels of I (spans are multiples of kCostChunk = 64 entries).
+template <Isa I, class D>
+inline void censusCostRow(const D* lrow, const D* rrow, const CostRowLayout& layout,
+                          std::uint8_t* out) {
+  static_assert(kCostChunk % 64 == 0, "census cost rows step 64 disparities at a time");
+  if constexpr (I == Isa::Scalar) censusCostRowScalar(lrow, rrow, layout, out);
+#if F6D_HAVE_SSE2
+  if constexpr (I == Isa::Sse2) censusCostRowSse2(lrow, rrow, layout, out);
+#endif
+#if F6D_HAVE_AVX2
+  if constexpr (I == Isa::Avx2) censusCostRowAvx2(lrow, rrow, layout, out);
+#endif
+#if F6D_HAVE_AVX512
+  if constexpr (I == Isa::Avx512) censusCostRowAvx512(lrow, rrow, layout, out);
+#endif
+}
 
 }  // namespace detail
 
 template <Isa I>
 void CensusCost::costRowIsa(int y, const CostRowLayout& layout, cost_type* out) const {
-  static_assert(isaAvailable(I), "CensusCost: this instruction set is not compiled in");
+  static_assert(isaCompiled(I), "CensusCost: this instruction set is not compiled in");
   if (narrow_) {
-    costRow32<I>(y, layout, out);
-    return;
-  }
-  const std::uint64_t* lrow = left_desc_.row(y);
-  const std::uint64_t* rrow = right_rev_.row(y) + kPad + (width_ - 1) + layout.d_base;
-  for (int x = 0; x < layout.width; ++x) {
-    const int sb = layout.span_begin[x], se = layout.span_end[x];
-    if (se <= sb) continue;
-    cost_type* o = out + layout.offset[x] - sb;
-    const std::uint64_t l = lrow[x];
-    const std::uint64_t* r = rrow - x;  // r[k]: right descriptor at x - (d_base + k)
-    if constexpr (I == Isa::Scalar) {
-      for (int k = sb; k < se; ++k) o[k] = cost_type(detail::popcount64(l ^ r[k]));
-    }
-#if F6D_STEREO_HAVE_AVX512
-    else if constexpr (I == Isa::Avx512) {
-      const __m512i vl = _mm512_set1_epi64(static_cast<long long>(l));
-#if F6D_STEREO_HAVE_AVX512_POPCNT && defined(__AVX512VBMI__)
-      // 64 costs at a time: eight vectors of eight 64-bit popcounts (each < 256) are merged
-      // byte-wise (vector i -> byte i of every qword), then one byte permutation transposes
-      // the 8x8 byte matrix into lane order.
-      const __m512i transpose = _mm512_set_epi8(
-          63, 55, 47, 39, 31, 23, 15, 7, 62, 54, 46, 38, 30, 22, 14, 6, 61, 53, 45, 37, 29, 21, 13,
-          5, 60, 52, 44, 36, 28, 20, 12, 4, 59, 51, 43, 35, 27, 19, 11, 3, 58, 50, 42, 34, 26, 18,
-          10, 2, 57, 49, 41, 33, 25, 17, 9, 1, 56, 48, 40, 32, 24, 16, 8, 0);
-      for (int k = sb; k < se; k += 64) {
-        __m512i acc = _mm512_popcnt_epi64(_mm512_xor_si512(vl, _mm512_loadu_si512(r + k)));
-        for (int i = 1; i < 8; ++i) {
-          const __m512i c =
-              _mm512_popcnt_epi64(_mm512_xor_si512(vl, _mm512_loadu_si512(r + k + 8 * i)));
-          acc = _mm512_or_si512(acc, _mm512_maskz_slli_epi64(0xFF, c, unsigned(8 * i)));
-        }
-        _mm512_storeu_si512(o + k, _mm512_maskz_permutexvar_epi8(~0ULL, transpose, acc));
-      }
-#else
-      for (int k = sb; k < se; k += 8) {
-        const __m512i v = _mm512_xor_si512(vl, _mm512_loadu_si512(r + k));
-#if F6D_STEREO_HAVE_AVX512_POPCNT
-        const __m512i c = _mm512_popcnt_epi64(v);
-#else
-        const __m512i lut = _mm512_maskz_broadcast_i32x4(
-            0xFFFF, _mm_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4));
-        const __m512i low = _mm512_set1_epi8(0x0f);
-        const __m512i cnt8 = _mm512_add_epi8(
-            _mm512_shuffle_epi8(lut, _mm512_and_si512(v, low)),
-            _mm512_shuffle_epi8(lut, _mm512_and_si512(_mm512_srli_epi16(v, 4), low)));
-        const __m512i c = _mm512_sad_epu8(cnt8, _mm512_setzero_si512());
-#endif
-        _mm_storel_epi64(reinterpret_cast<__m128i*>(o + k), _mm512_maskz_cvtepi64_epi8(0xFF, c));
-      }
-#endif
-    }
-#endif
-#if F6D_STEREO_HAVE_AVX2
-    else if constexpr (I == Isa::Avx2) {
-      const __m256i vl = _mm256_set1_epi64x(static_cast<long long>(l));
-      for (int k = sb; k < se; k += 32) {
-        const __m256i a = detail::censusCost16Avx2(vl, r + k);
-        const __m256i b = detail::censusCost16Avx2(vl, r + k + 16);
-        const __m256i p = _mm256_permute4x64_epi64(_mm256_packus_epi16(a, b), 0xD8);
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + k), p);
-      }
-    }
-#endif
-#if F6D_STEREO_HAVE_SSE2
-    else if constexpr (I == Isa::Sse2) {
-      const __m128i vl = _mm_set1_epi64x(static_cast<long long>(l));
-      for (int k = sb; k < se; k += 16)
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(o + k), detail::censusCost16Sse2(vl, r + k));
-    }
-#endif
-  }
-}
-
-template <Isa I>
-void CensusCost::costRow32(int y, const CostRowLayout& layout, cost_type* out) const {
-  const std::uint32_t* lrow = left32_.row(y);
-  const std::uint32_t* rrow = right32_.row(y) + kPad + (width_ - 1) + layout.d_base;
-  for (int x = 0; x < layout.width; ++x) {
-    const int sb = layout.span_begin[x], se = layout.span_end[x];
-    if (se <= sb) continue;
-    cost_type* o = out + layout.offset[x] - sb;
-    const std::uint32_t l = lrow[x];
-    const std::uint32_t* r = rrow - x;  // r[k]: right descriptor at x - (d_base + k)
-    int k = sb;
-#if F6D_STEREO_HAVE_AVX512 && F6D_STEREO_HAVE_AVX512_POPCNT && defined(__AVX512VBMI__)
-    if constexpr (I == Isa::Avx512) {
-      // 64 costs: four vectors of sixteen 32-bit popcounts merged byte-wise (vector i -> byte
-      // i of every dword), then a byte permutation transposes the 4 x 16 matrix.
-      const __m512i vl = _mm512_set1_epi32(static_cast<int>(l));
-      const __m512i transpose = _mm512_set_epi8(
-          63, 59, 55, 51, 47, 43, 39, 35, 31, 27, 23, 19, 15, 11, 7, 3, 62, 58, 54, 50, 46, 42, 38,
-          34, 30, 26, 22, 18, 14, 10, 6, 2, 61, 57, 53, 49, 45, 41, 37, 33, 29, 25, 21, 17, 13, 9,
-          5, 1, 60, 56, 52, 48, 44, 40, 36, 32, 28, 24, 20, 16, 12, 8, 4, 0);
-      for (; k < se; k += 64) {
-        __m512i acc = _mm512_popcnt_epi32(_mm512_xor_si512(vl, _mm512_loadu_si512(r + k)));
-        for (int i = 1; i < 4; ++i) {
-          const __m512i c =
-              _mm512_popcnt_epi32(_mm512_xor_si512(vl, _mm512_loadu_si512(r + k + 16 * i)));
-          acc = _mm512_or_si512(acc, _mm512_maskz_slli_epi32(0xFFFF, c, unsigned(8 * i)));
-        }
-        _mm512_storeu_si512(o + k, _mm512_maskz_permutexvar_epi8(~0ULL, transpose, acc));
-      }
-    }
-#endif
-#if F6D_STEREO_HAVE_AVX2
-    if constexpr (I == Isa::Avx2) {
-      const __m256i vl = _mm256_set1_epi32(static_cast<int>(l));
-      const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1,
-                                           2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
-      const __m256i low = _mm256_set1_epi8(0x0f);
-      const __m256i ones8 = _mm256_set1_epi8(1), ones16 = _mm256_set1_epi16(1);
-      auto cnt = [&](const std::uint32_t* p) {  // 8 popcounts as dwords
-        const __m256i v =
-            _mm256_xor_si256(vl, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
-        const __m256i c8 = _mm256_add_epi8(
-            _mm256_shuffle_epi8(lut, _mm256_and_si256(v, low)),
-            _mm256_shuffle_epi8(lut, _mm256_and_si256(_mm256_srli_epi16(v, 4), low)));
-        return _mm256_madd_epi16(_mm256_maddubs_epi16(c8, ones8), ones16);
-      };
-      for (; k < se; k += 32) {
-        // dwords -> words (per 128-bit lane) -> bytes, then fix the lane order.
-        const __m256i w01 = _mm256_packus_epi32(cnt(r + k), cnt(r + k + 8));
-        const __m256i w23 = _mm256_packus_epi32(cnt(r + k + 16), cnt(r + k + 24));
-        const __m256i b = _mm256_packus_epi16(w01, w23);
-        const __m256i fixed =
-            _mm256_permutevar8x32_epi32(b, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7));
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + k), fixed);
-      }
-    }
-#endif
-#if F6D_STEREO_HAVE_SSE2
-    if constexpr (I == Isa::Sse2) {
-      const __m128i vl = _mm_set1_epi32(static_cast<int>(l));
-      for (; k < se; k += 16)
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(o + k), detail::censusCost16Sse2(vl, r + k));
-    }
-#endif
-    for (; k < se; ++k) o[k] = cost_type(detail::popcount64(std::uint64_t(l ^ r[k])));
+    const std::uint32_t* rrow = right32_.row(y) + kPad + (width_ - 1) + layout.d_base;
+    detail::censusCostRow<I>(left32_.row(y), rrow, layout, out);
+  } else {
+    const std::uint64_t* rrow = right_rev_.row(y) + kPad + (width_ - 1) + layout.d_base;
+    detail::censusCostRow<I>(left_desc_.row(y), rrow, layout, out);
   }
 }
 

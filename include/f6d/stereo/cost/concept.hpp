@@ -5,18 +5,21 @@
 ///
 /// A matching cost is a compile-time policy of the matchers (SemiGlobalMatcher<Cost, ...>).
 /// It is prepared once per image pair and then asked, row by row, for the cost of every column
-/// x and every disparity d of that column's range. A policy `C` provides (checked, with a
-/// message naming the missing piece, by f6d::stereo::checkMatchingCost<C>()):
+/// x and every disparity d of that column's range.
 ///
-///     using cost_type;                 // std::uint8_t or std::uint16_t
-///     static constexpr const char* kName;      // "census", "mi", ...
-///     int maxCost() const;             // every cost value is in [0, maxCost()]; maxCost() <=
-///                                      // kMaxPolicyCost; valid after prepare() (may depend on
-///                                      // the configuration, e.g. census window bits)
-///     void prepare(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right);
+/// Required (each detected by the trait named on the right, f6d::stereo::detail::Has...<C>;
+/// checkMatchingCost<C>() fails with a message naming the missing piece):
+///
+///     using cost_type;                 // std::uint8_t or std::uint16_t          HasCostType
+///     static constexpr const char* kName;      // "census", "mi", ...           HasCostName
+///     int maxCost() const;             // every cost value is in [0, maxCost()]; HasMaxCost
+///                                      // maxCost() <= kMaxPolicyCost; valid after prepare()
+///                                      // (may depend on the configuration, e.g. census bits)
+///     void prepare(ImageView<const std::uint8_t> left,                          HasPrepare
+///                  ImageView<const std::uint8_t> right);
 ///         // once per pair, into buffers the policy owns and reuses (no allocation when the
 ///         // size does not grow); throws InvalidArgument for empty or differently sized images
-///     void costRow(int y, const CostRowLayout& layout, cost_type* out) const;
+///     void costRow(int y, const CostRowLayout& layout, cost_type* out) const;   HasCostRow
 ///         // writes the costs of row y (0 <= y < height) into `out` in `layout`: for every
 ///         // column x and every index k in [span_begin[x], span_end[x]) the cost of disparity
 ///         // d = d_base + k at out[offset[x] + k - span_begin[x]]. Entries whose k lies outside
@@ -24,28 +27,46 @@
 ///         // reading outside the images. Must not throw, must not allocate, and must be safe to
 ///         // call concurrently for distinct `out` buffers (the SGM runs two passes at once).
 ///
-/// Optional (detected): a second form of prepare that may split its work over two threads,
-///     void prepare(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
-///                  detail::ThreadTeam& team, int threads);   // team.run(threads, f): f(0), f(1)
-/// which the matchers call instead (it must give the same result for any `threads`).
+/// Optional, used by the matchers when present:
 ///
-/// Optional (detected): `void setDisparityRange(const DisparityRange& range);`, which the SGM
-/// calls with the search range before every prepare() (for a cost that precomputes a volume,
-/// e.g. CrossAggregatedCost in cross_aggregation.hpp).
+///     void prepare(left, right, detail::ThreadTeam& team, int threads);      HasTeamPrepare
+///         // prepare() split over team.run(threads, f): f(0), f(1); the same result for any
+///         // `threads`. The matchers call it instead of prepare(left, right).
+///     void setDisparityRange(const DisparityRange& range);              HasSetDisparityRange
+///         // called by the SGM with the search range before every prepare() (a cost that
+///         // precomputes a volume, e.g. CrossAggregatedCost)
+///     void setIsa(Isa isa);                                                   HasSetIsa
+///         // the cost has SIMD kernels of its own; the matcher sets them to its instruction
+///         // set (f6d/core/simd.hpp) when it is built
+///     std::size_t workspaceBytes() const;                               HasWorkspaceBytes
+///         // the policy's working memory, added to the matcher's own report
+///     static constexpr bool kHierarchical = true;                  kIsHierarchicalCost<C>
+///         // with int levels() const; int coarseIterations() const;
+///         //      void setRandomPrior(left, right, const DisparityRange& range);
+///         //      void setDisparityPrior(left, right, const DisparityImage& d);
+///         // a cost that learns from a disparity map (hierarchical mutual information): the
+///         // matcher runs it coarse to fine (Hirschmueller 2008, Section 3.1.4) before the
+///         // full resolution (mutual_information.hpp, SemiGlobalMatcher::runHierarchy).
 ///
-/// Optional (detected): `std::size_t workspaceBytes() const;`, the policy's working memory,
-/// added to the matcher's own report.
+/// Optional, used by the road-aligned matcher (pipeline/road_aligned.hpp) and the pipeline's
+/// matcher adapters (pipeline/dense_stereo.hpp):
 ///
-/// Optional (detected): `static constexpr bool kHierarchical = true;` with
-///     int levels() const;               // image halvings (0: full resolution only)
-///     int coarseIterations() const;     // match / re-estimate rounds at the coarsest level
-///     void setRandomPrior(ImageView<const std::uint8_t> left,
-///                         ImageView<const std::uint8_t> right, const DisparityRange& range);
-///     void setDisparityPrior(ImageView<const std::uint8_t> left,
-///                            ImageView<const std::uint8_t> right, const DisparityImage& d);
-/// marks a cost that learns from a disparity map (hierarchical mutual information): the
-/// matcher then runs it coarse to fine (Hirschmueller 2008, Section 3.1.4) before the full
-/// resolution. See mutual_information.hpp and SemiGlobalMatcher::runHierarchy.
+///     void setRightColumnShift(ImageView<const std::int16_t> g);        HasRightColumnShift
+///         // right descriptors shifted per pixel, R'(x, y) = R(x - g(x, y), y) (census,
+///         // census + gradient): matching relative to a known disparity field
+///     void setLensResolution(const std::vector<double>& left,            HasLensResolution
+///                            const std::vector<double>& right);
+///         // per column, the source (lens) pixels one rectified row spans; a census with
+///         // CensusParams::lens_step spaces its window rows by it
+///     void setRightShear(ImageView<const float> gx, ImageView<const float> gy);  HasRightShear
+///         // right windows sheared by a disparity gradient field (ShearedCensusCost)
+///     void setFavouredDisparity(ImageView<const float> centre, int weight);
+///                                                                      HasFavouredDisparity
+///         // the costs near a given disparity lowered (DisparityPriorCost)
+///
+/// The two prepare() forms, costRow() over the compiled instruction sets and, for a cost that
+/// wraps another, the forwarding of the optional members are written once, in
+/// cost/policy_base.hpp (CostPolicy, CostWrapper).
 ///
 /// Cost rows are laid out like one row of the SGM's aggregated volume: every column stores a
 /// contiguous run of disparities (its "span", a multiple of kCostChunk entries, aligned to
@@ -59,10 +80,16 @@
 #include <cstdint>
 #include <type_traits>
 #include <utility>
+#include <vector>
 
+#include "f6d/core/simd.hpp"
+#include "f6d/core/thread_team.hpp"
 #include "f6d/image/image.hpp"
-#include "f6d/stereo/detail/thread_team.hpp"
 #include "f6d/stereo/disparity.hpp"
+
+namespace f6d::stereo::detail {
+using f6d::detail::ThreadTeam;
+}  // namespace f6d::stereo::detail
 
 namespace f6d::stereo {
 
@@ -135,10 +162,45 @@ struct HasSetDisparityRange<C, std::void_t<decltype(std::declval<C&>().setDispar
                                    std::declval<const DisparityRange&>()))>> : std::true_type {};
 
 template <class C, class = void>
+struct HasSetIsa : std::false_type {};
+template <class C>
+struct HasSetIsa<C, std::void_t<decltype(std::declval<C&>().setIsa(Isa::Scalar))>>
+    : std::true_type {};
+
+template <class C, class = void>
 struct HasWorkspaceBytes : std::false_type {};
 template <class C>
 struct HasWorkspaceBytes<C, std::void_t<decltype(std::declval<const C&>().workspaceBytes())>>
     : std::true_type {};
+
+template <class C, class = void>
+struct HasRightColumnShift : std::false_type {};
+template <class C>
+struct HasRightColumnShift<C, std::void_t<decltype(std::declval<C&>().setRightColumnShift(
+                                  std::declval<ImageView<const std::int16_t>>()))>>
+    : std::true_type {};
+
+template <class C, class = void>
+struct HasLensResolution : std::false_type {};
+template <class C>
+struct HasLensResolution<C, std::void_t<decltype(std::declval<C&>().setLensResolution(
+                                std::declval<const std::vector<double>&>(),
+                                std::declval<const std::vector<double>&>()))>> : std::true_type {};
+
+template <class C, class = void>
+struct HasRightShear : std::false_type {};
+template <class C>
+struct HasRightShear<
+    C, std::void_t<decltype(std::declval<C&>().setRightShear(
+           std::declval<ImageView<const float>>(), std::declval<ImageView<const float>>()))>>
+    : std::true_type {};
+
+template <class C, class = void>
+struct HasFavouredDisparity : std::false_type {};
+template <class C>
+struct HasFavouredDisparity<C, std::void_t<decltype(std::declval<C&>().setFavouredDisparity(
+                                   std::declval<ImageView<const float>>(), 0))>> : std::true_type {
+};
 
 template <class C, class = void>
 struct IsHierarchicalCost : std::false_type {};
@@ -170,6 +232,31 @@ constexpr bool checkMatchingCost() {
   }
   return true;
 }
+
+namespace detail {
+/// cost.costRowIsa<I>(y, layout, out) for the run-time `isa` (one of the compiled ones).
+template <class C>
+inline void dispatchCostRow(const C& cost, Isa isa, int y, const CostRowLayout& layout,
+                            typename C::cost_type* out) {
+  switch (isa) {
+    case Isa::Avx512:
+      if constexpr (isaCompiled(Isa::Avx512))
+        return cost.template costRowIsa<Isa::Avx512>(y, layout, out);
+      break;
+    case Isa::Avx2:
+      if constexpr (isaCompiled(Isa::Avx2))
+        return cost.template costRowIsa<Isa::Avx2>(y, layout, out);
+      break;
+    case Isa::Sse2:
+      if constexpr (isaCompiled(Isa::Sse2))
+        return cost.template costRowIsa<Isa::Sse2>(y, layout, out);
+      break;
+    default:
+      break;
+  }
+  cost.template costRowIsa<Isa::Scalar>(y, layout, out);
+}
+}  // namespace detail
 
 /// Validates a pair for prepare(): both non-empty and of the same size (InvalidArgument naming
 /// `who` otherwise).

@@ -66,9 +66,10 @@
 
 #include "f6d/core/error.hpp"
 #include "f6d/core/memory.hpp"
+#include "f6d/core/thread_team.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/stereo/cost/concept.hpp"
-#include "f6d/stereo/detail/thread_team.hpp"
+#include "f6d/stereo/cost/policy_base.hpp"
 #include "f6d/stereo/disparity.hpp"
 
 namespace f6d::stereo {
@@ -158,25 +159,26 @@ inline void crossArms(ImageView<const std::uint8_t> img, const CrossAggregationP
 /// @brief Cross-based aggregation of the costs of Base (see the file comment).
 /// @tparam Base a (non-hierarchical) matching-cost policy
 template <class Base>
-class CrossAggregatedCost {
-  static_assert(checkMatchingCost<Base>());
+class CrossAggregatedCost : public CostWrapper<CrossAggregatedCost<Base>, Base> {
   static_assert(!kIsHierarchicalCost<Base>,
                 "CrossAggregatedCost: hierarchical base costs are not supported");
+  using Wrapper = CostWrapper<CrossAggregatedCost<Base>, Base>;
+  using Wrapper::base_;
 
  public:
-  using cost_type = typename Base::cost_type;
+  using typename Wrapper::cost_type;
   static constexpr const char* kName = "cross-aggregated";
   /// Fraction bits of the fixed-point volume.
   static constexpr int kFracBits = std::is_same_v<cost_type, std::uint8_t> ? 8 : 4;
 
   /// Throws InvalidArgument for bad parameters.
   explicit CrossAggregatedCost(CrossAggregationParams p = {}, Base base = Base())
-      : params_(checked(p)), base_(std::move(base)) {}
+      : Wrapper(std::move(base)), params_(checked(p)) {}
 
   /// Copies the configuration (parameters, Base, disparity interval), not the workspaces: a
   /// copy must be prepared before costRow(), like a new object. Needs a copyable Base.
   CrossAggregatedCost(const CrossAggregatedCost& o)
-      : params_(o.params_), base_(o.base_), d0_(o.d0_), d1_(o.d1_) {}
+      : Wrapper(o.base_), params_(o.params_), d0_(o.d0_), d1_(o.d1_) {}
   CrossAggregatedCost& operator=(const CrossAggregatedCost& o) {
     if (this != &o) {
       params_ = o.params_;
@@ -191,15 +193,9 @@ class CrossAggregatedCost {
   CrossAggregatedCost& operator=(CrossAggregatedCost&&) = default;
 
   const CrossAggregationParams& params() const noexcept { return params_; }
-  /// Forwarded to the base cost where it has it (CensusCost::setRightColumnShift).
-  template <class B = Base, class = decltype(std::declval<B&>().setRightColumnShift(
-                                std::declval<ImageView<const std::int16_t>>()))>
-  void setRightColumnShift(ImageView<const std::int16_t> g) {
-    base_.setRightColumnShift(g);
-  }
-  Base& base() noexcept { return base_; }
-  const Base& base() const noexcept { return base_; }
-  int maxCost() const { return base_.maxCost(); }
+  // base(), maxCost() (Base's), prepare() and its team form, and, where Base has them,
+  // setIsa (Base's SIMD kernels; the aggregation itself is portable code),
+  // setRightColumnShift and setLensResolution: CostWrapper.
 
   /// Disparities to aggregate: the bounding interval of `range` (SemiGlobalMatcher calls this
   /// before every prepare()). Throws InvalidArgument for an empty range.
@@ -218,14 +214,6 @@ class CrossAggregatedCost {
   }
   int minDisparity() const noexcept { return d0_; }
   int maxDisparity() const noexcept { return d1_; }
-
-  void prepare(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right) {
-    prepareImpl(left, right, nullptr, 1);
-  }
-  void prepare(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
-               detail::ThreadTeam& team, int threads) {
-    prepareImpl(left, right, &team, threads);
-  }
 
   /// Copies the aggregated costs of row y (see the concept); disparities outside the
   /// aggregated interval get maxCost().
@@ -252,11 +240,11 @@ class CrossAggregatedCost {
   std::size_t workspaceBytes() const {
     std::size_t b = vol_.bytes() + arms_.bytes() + counts_.bytes() + recip_.bytes();
     for (int t = 0; t < 2; ++t) b += ring_[t].bytes() + pref_[t].bytes() + rowbuf_[t].bytes();
-    if constexpr (detail::HasWorkspaceBytes<Base>::value) b += base_.workspaceBytes();
-    return b;
+    return b + Wrapper::workspaceBytes();
   }
 
  private:
+  friend Wrapper;
   static constexpr int kRecipShift = 44;
 
   static const CrossAggregationParams& checked(const CrossAggregationParams& p) {
@@ -270,14 +258,7 @@ class CrossAggregatedCost {
     require(d1_ > d0_,
             "CrossAggregatedCost::prepare: no disparity range (call setDisparityRange; "
             "SemiGlobalMatcher does)");
-    if constexpr (detail::HasTeamPrepare<Base>::value) {
-      if (team)
-        base_.prepare(left, right, *team, threads);
-      else
-        base_.prepare(left, right);
-    } else {
-      base_.prepare(left, right);
-    }
+    this->prepareBase(left, right, team, threads);
     const int maxc = base_.maxCost();
     require(maxc >= 0 && (maxc << kFracBits) <= 65535, "CrossAggregatedCost: base cost '",
             Base::kName, "' reports maxCost ", maxc, ", too large for ", kFracBits,
@@ -500,7 +481,6 @@ class CrossAggregatedCost {
   }
 
   CrossAggregationParams params_;
-  Base base_;
   int d0_ = 0, d1_ = 0, d_ = 0;
   int w_ = 0, h_ = 0;
   std::size_t dp_ = 16;                  ///< stored disparities per pixel (d_ rounded up to 16)

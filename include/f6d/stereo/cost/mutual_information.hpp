@@ -37,11 +37,11 @@
 
 #include "f6d/core/error.hpp"
 #include "f6d/core/memory.hpp"
+#include "f6d/core/simd.hpp"
+#include "f6d/core/thread_team.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/concept.hpp"
-#include "f6d/stereo/detail/isa.hpp"
-#include "f6d/stereo/detail/thread_team.hpp"
 #include "f6d/stereo/disparity.hpp"
 
 namespace f6d::stereo {
@@ -73,6 +73,43 @@ struct MiParams {
   }
 };
 
+namespace detail {
+#if F6D_HAVE_AVX512
+F6D_TARGET_AVX512_BEGIN
+/// Lanes [k, se) of one column, 64 at a time: table look-up by VBMI byte permutes over the
+/// 256-entry row t, plus the weighted census part when with_census. Returns the first lane
+/// not done.
+inline int miCostSpanAvx512(const std::uint8_t* t, const std::uint8_t* r, std::uint8_t* o, int k,
+                            int se, bool with_census, int cw, int maxc) {
+  const __m512i t0 = _mm512_loadu_si512(t), t1 = _mm512_loadu_si512(t + 64);
+  const __m512i t2 = _mm512_loadu_si512(t + 128), t3 = _mm512_loadu_si512(t + 192);
+  for (; k + 64 <= se; k += 64) {
+    const __m512i idx = _mm512_loadu_si512(r + k);
+    const __m512i lo = _mm512_permutex2var_epi8(t0, idx, t1);
+    const __m512i hi = _mm512_permutex2var_epi8(t2, idx, t3);
+    __m512i v = _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
+    if (with_census) {
+      // (census * cw + 8) >> 4 in 16 bits, then saturating add and clamp.
+      const __m512i c = _mm512_loadu_si512(o + k);
+      const __m512i cwv = _mm512_set1_epi16(short(cw)), eight = _mm512_set1_epi16(8);
+      const __m512i clo = _mm512_srli_epi16(
+          _mm512_add_epi16(_mm512_mullo_epi16(_mm512_unpacklo_epi8(c, _mm512_setzero_si512()), cwv),
+                           eight),
+          4);
+      const __m512i chi = _mm512_srli_epi16(
+          _mm512_add_epi16(_mm512_mullo_epi16(_mm512_unpackhi_epi8(c, _mm512_setzero_si512()), cwv),
+                           eight),
+          4);
+      v = _mm512_adds_epu8(v, _mm512_packus_epi16(clo, chi));
+    }
+    _mm512_storeu_si512(o + k, _mm512_min_epu8(v, _mm512_set1_epi8(char(maxc))));
+  }
+  return k;
+}
+F6D_TARGET_END
+#endif
+}  // namespace detail
+
 /// @brief Hierarchical mutual information cost (see the file comment).
 class MutualInformationCost {
  public:
@@ -85,7 +122,8 @@ class MutualInformationCost {
   static constexpr int kDefaultP2 = 96;
   static constexpr int kPad = kCostChunk;
 
-  explicit MutualInformationCost(MiParams p = {}) : params_(p), census_(censusFor(p)) {
+  explicit MutualInformationCost(MiParams p = {}, Isa isa = bestIsa())
+      : params_(p), census_(censusFor(p), isa) {
     params_.validate();
     table_.assign(256 * 256, 0);
   }
@@ -158,14 +196,19 @@ class MutualInformationCost {
     prepareImpl(left, right, t, threads);
   }
 
+  /// The concept's costRow, with the kernels of isa().
   void costRow(int y, const CostRowLayout& layout, cost_type* out) const {
-    costRowIsa<kBestIsa>(y, layout, out);
+    detail::dispatchCostRow(*this, census_.isa(), y, layout, out);
   }
+  /// Instruction set of costRow() (the table look-up has an AVX-512 version; the census part
+  /// has all); setIsa throws InvalidArgument when it is not usable here.
+  Isa isa() const noexcept { return census_.isa(); }
+  void setIsa(Isa isa) { census_.setIsa(isa); }
 
-  /// costRow() with an explicit instruction set (AVX-512 needs VBMI, else the scalar code).
+  /// costRow() with an explicit instruction set (tests compare them bit for bit).
   template <Isa I>
   void costRowIsa(int y, const CostRowLayout& layout, cost_type* out) const {
-    static_assert(isaAvailable(I), "MutualInformationCost: instruction set not compiled in");
+    static_assert(isaCompiled(I), "MutualInformationCost: instruction set not compiled in");
     const bool with_census = params_.census_weight > 0;
     if (with_census) census_.costRowIsa<I>(y, layout, out);
     const std::uint8_t* lrow = left_.row(y);
@@ -179,34 +222,9 @@ class MutualInformationCost {
       const std::uint8_t* t = table_.data() + std::size_t(lrow[x]) * 256;
       const std::uint8_t* r = rrow - x;  // r[k]: right grey at x - (d_base + k)
       int k = sb;
-#if F6D_STEREO_HAVE_AVX512 && defined(__AVX512VBMI__)
-      if constexpr (I == Isa::Avx512) {
-        const __m512i t0 = _mm512_loadu_si512(t), t1 = _mm512_loadu_si512(t + 64);
-        const __m512i t2 = _mm512_loadu_si512(t + 128), t3 = _mm512_loadu_si512(t + 192);
-        for (; k < se; k += 64) {
-          const __m512i idx = _mm512_loadu_si512(r + k);
-          const __m512i lo = _mm512_permutex2var_epi8(t0, idx, t1);
-          const __m512i hi = _mm512_permutex2var_epi8(t2, idx, t3);
-          __m512i v = _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
-          if (with_census) {
-            // (census * cw + 8) >> 4 in 16 bits, then saturating add and clamp.
-            const __m512i c = _mm512_loadu_si512(o + k);
-            const __m512i cwv = _mm512_set1_epi16(short(cw)), eight = _mm512_set1_epi16(8);
-            const __m512i clo = _mm512_srli_epi16(
-                _mm512_add_epi16(
-                    _mm512_mullo_epi16(_mm512_unpacklo_epi8(c, _mm512_setzero_si512()), cwv),
-                    eight),
-                4);
-            const __m512i chi = _mm512_srli_epi16(
-                _mm512_add_epi16(
-                    _mm512_mullo_epi16(_mm512_unpackhi_epi8(c, _mm512_setzero_si512()), cwv),
-                    eight),
-                4);
-            v = _mm512_adds_epu8(v, _mm512_packus_epi16(clo, chi));
-          }
-          _mm512_storeu_si512(o + k, _mm512_min_epu8(v, _mm512_set1_epi8(char(maxc))));
-        }
-      }
+#if F6D_HAVE_AVX512
+      if constexpr (I == Isa::Avx512)
+        k = detail::miCostSpanAvx512(t, r, o, k, se, with_census, cw, maxc);
 #endif
       for (; k < se; ++k) {
         int v = t[r[k]];

@@ -26,6 +26,9 @@
 /// has a cost). For the hierarchical local matcher built on this measure see
 /// f6d/stereo/hierarchical_zssd.hpp.
 ///
+/// Instruction set: a ZssdCost picks its kernels' Isa when it is constructed (bestIsa() unless
+/// one is passed, see f6d/core/simd.hpp); every Isa gives the same costs.
+///
 /// Threading: zssdReference is pure; ZssdCost::prepare() runs its rows with
 /// f6d::parallelForRange (results independent of the thread count); costRow() is const and
 /// re-entrant.
@@ -40,9 +43,9 @@
 #include "f6d/core/error.hpp"
 #include "f6d/core/memory.hpp"
 #include "f6d/core/parallel.hpp"
+#include "f6d/core/simd.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/stereo/cost/concept.hpp"
-#include "f6d/stereo/detail/isa.hpp"
 #include "f6d/stereo/detail/zssd_kernels.hpp"
 
 namespace f6d::stereo {
@@ -104,9 +107,18 @@ class ZssdCost {
   /// Replicated columns on each side of the stored images.
   static constexpr int kPad = 64;
   /// Largest cost: 16 * 255 (RMS difference of 255 grey levels).
-  static constexpr int kMaxCost = 16 * 255;
+  static constexpr int kMaxCost = detail::kZssdMaxCostValue;
 
-  explicit ZssdCost(ZssdCostParams params = {}) : params_(params) { params_.validate(); }
+  /// @param isa instruction set of the kernels (InvalidArgument unless isaUsable(isa))
+  explicit ZssdCost(ZssdCostParams params = {}, Isa isa = bestIsa())
+      : params_(params), isa_(checkedIsa(isa, "ZssdCost")) {
+    params_.validate();
+  }
+
+  /// The instruction set of the kernels.
+  Isa isa() const noexcept { return isa_; }
+  /// Changes the instruction set (InvalidArgument unless isaUsable(isa)).
+  void setIsa(Isa isa) { isa_ = checkedIsa(isa, "ZssdCost::setIsa"); }
 
   const ZssdCostParams& params() const noexcept { return params_; }
   /// Changes the window; takes effect at the next prepare(). Throws InvalidArgument.
@@ -140,29 +152,29 @@ class ZssdCost {
             col.reserve(std::size_t(sw + 2 * h));
             const int y0 = int(std::int64_t(height_) * t / threads);
             const int y1 = int(std::int64_t(height_) * (t + 1) / threads);
-            for (int y = y0; y < y1; ++y) {
-              detail::zssdWindowSums(h, left_.row(y + h) + h, left_.stride(), 0, sw, sl_.row(y),
-                                     nullptr, col.data(), nullptr);
-              detail::zssdWindowSums(h, right_.row(y + h) + h, right_.stride(), 0, sw, sr_.row(y),
-                                     nullptr, col.data(), nullptr);
-            }
+            detail::zssdWithIsa(isa_, [&](auto tag) {
+              using K = detail::ZssdKernels<decltype(tag)::value>;
+              for (int y = y0; y < y1; ++y) {
+                K::windowSums(h, left_.row(y + h) + h, left_.stride(), 0, sw, sl_.row(y), nullptr,
+                              col.data(), nullptr);
+                K::windowSums(h, right_.row(y + h) + h, right_.stride(), 0, sw, sr_.row(y), nullptr,
+                              col.data(), nullptr);
+              }
+            });
           }
         },
         1, threads);
   }
 
-  /// Cost row of row y in `layout` (the concept's costRow), with the widest compiled ZSSD
-  /// kernels (kZssdBestIsa: SSE2 even without -march on x86-64).
+  /// Cost row of row y in `layout` (the concept's costRow), with the kernels of isa().
   void costRow(int y, const CostRowLayout& layout, cost_type* out) const {
-    costRowZssd<kZssdBestIsa>(y, layout, out);
+    detail::zssdWithIsa(isa_, [&](auto tag) { costRowIsa<decltype(tag)::value>(y, layout, out); });
   }
 
-  /// costRow() with an explicit stereo instruction set (Scalar: the plain scalar code).
+  /// costRow() with an explicit instruction set (Scalar: the plain scalar code; tests compare
+  /// them bit for bit). Precondition: isaUsable(I).
   template <Isa I>
   void costRowIsa(int y, const CostRowLayout& layout, cost_type* out) const;
-  /// costRow() with an explicit ZSSD instruction set (tests compare them bit for bit).
-  template <ZssdIsa I>
-  void costRowZssd(int y, const CostRowLayout& layout, cost_type* out) const;
 
   /// @brief Exact C = N * ZSSD of left (x, y) and right (x - d, y) on the replicated-border
   /// images of the last prepare() (for tests). Precondition: inside the padded images.
@@ -174,9 +186,7 @@ class ZssdCost {
 
   /// Converts an exact cost C = N * ZSSD to the policy's cost (see the file comment).
   static cost_type toCost(std::int32_t c, float scale) noexcept {
-    const float f = std::sqrt(static_cast<float>(c < 0 ? 0 : c)) * scale;
-    const int v = static_cast<int>(std::nearbyint(f));
-    return static_cast<cost_type>(v < kMaxCost ? v : kMaxCost);
+    return detail::zssdCostFromExact(c, scale);
   }
   /// scale argument of toCost for the current window: 16 / N.
   float costScale() const noexcept {
@@ -206,65 +216,17 @@ class ZssdCost {
   }
 
   ZssdCostParams params_;
+  Isa isa_ = Isa::Scalar;
   int width_ = 0, height_ = 0, radius_ = 0;
   Image<std::uint8_t> left_, right_;
   Image<std::int32_t> sl_, sr_;  // column c holds the sums at x = c - (kPad - radius_)
   std::vector<AlignedBuffer<std::int32_t>> scratch_;  // per-thread column sums of prepare()
 };
 
-namespace detail {
-
-/// Converts n exact costs (in place, as int32) to ZssdCost costs (uint16) in `out`.
-template <ZssdIsa I>
-inline void zssdToCost(const std::int32_t* c, int n, float scale, std::uint16_t* out) noexcept {
-  int i = 0;
-#if F6D_STEREO_HAVE_AVX512
-  if constexpr (I == ZssdIsa::Avx512) {
-    // maskz forms: see detail/zssd_simd.hpp (GCC 12 maybe-uninitialized false positive).
-    constexpr __mmask16 all = 0xFFFF;
-    const __m512 s = _mm512_set1_ps(scale);
-    const __m512i mx = _mm512_set1_epi32(ZssdCost::kMaxCost);
-    for (; i + 16 <= n; i += 16) {
-      __m512i v = _mm512_maskz_max_epi32(all, _mm512_loadu_si512(c + i), _mm512_setzero_si512());
-      const __m512 f =
-          _mm512_mul_ps(_mm512_maskz_sqrt_ps(all, _mm512_maskz_cvtepi32_ps(all, v)), s);
-      v = _mm512_maskz_min_epi32(all, _mm512_maskz_cvtps_epi32(all, f), mx);
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + i), _mm512_maskz_cvtepi32_epi16(all, v));
-    }
-  }
-#endif
-#if F6D_STEREO_HAVE_AVX2
-  if constexpr (I == ZssdIsa::Avx2) {
-    const __m256 s = _mm256_set1_ps(scale);
-    const __m256i mx = _mm256_set1_epi32(ZssdCost::kMaxCost);
-    for (; i + 16 <= n; i += 16) {
-      __m256i a = _mm256_max_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(c + i)),
-                                   _mm256_setzero_si256());
-      __m256i b = _mm256_max_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(c + i + 8)),
-                                   _mm256_setzero_si256());
-      a = _mm256_min_epi32(
-          _mm256_cvtps_epi32(_mm256_mul_ps(_mm256_sqrt_ps(_mm256_cvtepi32_ps(a)), s)), mx);
-      b = _mm256_min_epi32(
-          _mm256_cvtps_epi32(_mm256_mul_ps(_mm256_sqrt_ps(_mm256_cvtepi32_ps(b)), s)), mx);
-      const __m256i p = _mm256_permute4x64_epi64(_mm256_packus_epi32(a, b), 0xD8);
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + i), p);
-    }
-  }
-#endif
-  for (; i < n; ++i) out[i] = ZssdCost::toCost(c[i], scale);
-}
-
-}  // namespace detail
-
 template <Isa I>
 void ZssdCost::costRowIsa(int y, const CostRowLayout& layout, cost_type* out) const {
-  static_assert(isaAvailable(I), "ZssdCost: this instruction set is not compiled in");
-  costRowZssd<toZssdIsa(I)>(y, layout, out);
-}
-
-template <ZssdIsa ZI>
-void ZssdCost::costRowZssd(int y, const CostRowLayout& layout, cost_type* out) const {
-  static_assert(zssdIsaAvailable(ZI), "ZssdCost: this instruction set is not compiled in");
+  static_assert(isaCompiled(I), "ZssdCost: this instruction set is not compiled in");
+  using K = detail::ZssdKernels<I>;
   constexpr int BW = detail::kZssdBlockW;
   constexpr int kChunk = 32;
   alignas(64) std::int32_t costs[kChunk * BW];
@@ -307,8 +269,8 @@ void ZssdCost::costRowZssd(int y, const CostRowLayout& layout, cost_type* out) c
       if (dlo <= dhi) {
         a.dlo = dlo;
         a.dhi = dhi;
-        detail::zssdBlockCosts<ZI>(a, h);
-        detail::zssdToCost<ZI>(costs, (dhi - dlo + 1) * BW, scale, conv + (dlo - db) * BW);
+        K::blockCosts(a, h);
+        K::toCost(costs, (dhi - dlo + 1) * BW, scale, conv + (dlo - db) * BW);
       }
       for (int x = x0; x < xe; ++x) {
         const int sb = std::max(layout.span_begin[x], kb);

@@ -27,7 +27,7 @@
 #include <limits>
 #include <type_traits>
 
-#include "f6d/stereo/detail/isa.hpp"
+#include "f6d/core/simd.hpp"
 
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -104,7 +104,7 @@ inline void aggregateColumnScalar(ColumnArgs<ND, CostT, PathT>& a) {
 // ------------------------------------------------------------------------------------------
 // SSE2 (the x86-64 baseline: 128-bit vectors, no SSSE3 / SSE4.1 instructions)
 // ------------------------------------------------------------------------------------------
-#if F6D_STEREO_HAVE_SSE2
+#if F6D_HAVE_SSE2
 /// Unsigned 16-bit minimum: a - max(a - b, 0) (SSE4.1's pminuw is not available).
 inline __m128i minEpu16Sse2(__m128i a, __m128i b) {
   return _mm_sub_epi16(a, _mm_subs_epu16(a, b));
@@ -276,7 +276,8 @@ inline void aggregateColumnSse2(ColumnArgs<ND, CostT, PathT>& a) {
 // ------------------------------------------------------------------------------------------
 // AVX2
 // ------------------------------------------------------------------------------------------
-#if F6D_STEREO_HAVE_AVX2
+#if F6D_HAVE_AVX2
+F6D_TARGET_AVX2_BEGIN
 inline std::uint16_t hminEpu16Avx2(__m256i v) {
   const __m128i m = _mm_min_epu16(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
   return std::uint16_t(_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xFFFF);
@@ -421,12 +422,14 @@ inline void aggregateColumnAvx2(ColumnArgs<ND, CostT, PathT>& a) {
   if constexpr (!kStream) a.s_min = hminEpu16Avx2(smin);
   for (int i = 0; i < ND; ++i) a.cur_min[i] = PathT(Ops::hmin(mins[i]));
 }
+F6D_TARGET_END
 #endif
 
 // ------------------------------------------------------------------------------------------
-// AVX-512 (F + BW; VBMI byte permutes when available)
+// AVX-512 (F + BW + VBMI byte permutes)
 // ------------------------------------------------------------------------------------------
-#if F6D_STEREO_HAVE_AVX512
+#if F6D_HAVE_AVX512
+F6D_TARGET_AVX512_BEGIN
 typedef long long F6dV8di __attribute__((vector_size(64)));
 // Halves of a 512-bit vector. (GCC 12's _mm512_castsi512_si256 trips -Wmaybe-uninitialized.)
 inline __m256i lo256(__m512i v) {
@@ -460,34 +463,22 @@ struct Avx512Ops<std::uint8_t> {
   static __m512i set1(unsigned v) { return _mm512_set1_epi8(char(v)); }
   static __m512i orMask(__m512i v, Mask m, __m512i inf) { return _mm512_mask_mov_epi8(v, m, inf); }
   static __m512i shiftUp(__m512i pv, __m512i v) {
-#if defined(__AVX512VBMI__)
     const __m512i idx =
         _mm512_set_epi8(126, 125, 124, 123, 122, 121, 120, 119, 118, 117, 116, 115, 114, 113, 112,
                         111, 110, 109, 108, 107, 106, 105, 104, 103, 102, 101, 100, 99, 98, 97, 96,
                         95, 94, 93, 92, 91, 90, 89, 88, 87, 86, 85, 84, 83, 82, 81, 80, 79, 78, 77,
                         76, 75, 74, 73, 72, 71, 70, 69, 68, 67, 66, 65, 64, 63);
     return _mm512_permutex2var_epi8(pv, idx, v);
-#else
-    return _mm512_alignr_epi8(v, _mm512_maskz_alignr_epi64(0xFF, v, pv, 6), 15);
-#endif
   }
   static __m512i shiftDown(__m512i v, __m512i nx) {
-#if defined(__AVX512VBMI__)
     const __m512i idx = _mm512_set_epi8(
         64, 63, 62, 61, 60, 59, 58, 57, 56, 55, 54, 53, 52, 51, 50, 49, 48, 47, 46, 45, 44, 43, 42,
         41, 40, 39, 38, 37, 36, 35, 34, 33, 32, 31, 30, 29, 28, 27, 26, 25, 24, 23, 22, 21, 20, 19,
         18, 17, 16, 15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1);
     return _mm512_permutex2var_epi8(v, idx, nx);
-#else
-    return _mm512_alignr_epi8(_mm512_maskz_alignr_epi64(0xFF, nx, v, 2), v, 1);
-#endif
   }
-  static Mask invalidMask(int lo, int hi) {
-    return Mask(~laneRange64(lo, hi));
-  }
-  static unsigned hmin(__m512i v) {
-    return hminEpu8Avx512(v);
-  }
+  static Mask invalidMask(int lo, int hi) { return Mask(~laneRange64(lo, hi)); }
+  static unsigned hmin(__m512i v) { return hminEpu8Avx512(v); }
 };
 template <>
 struct Avx512Ops<std::uint16_t> {
@@ -583,6 +574,7 @@ inline void aggregateColumnAvx512(ColumnArgs<ND, CostT, PathT>& a) {
   if constexpr (!kStream) a.s_min = hminEpu16Avx512(smin);
   for (int i = 0; i < ND; ++i) a.cur_min[i] = PathT(Ops::hmin(mins[i]));
 }
+F6D_TARGET_END
 #endif
 
 /// Dispatch on the instruction set. kStream: s_out may be written with non-temporal stores
@@ -592,22 +584,43 @@ inline void aggregateColumn(ColumnArgs<ND, CostT, PathT>& a) {
   if constexpr (I == Isa::Scalar) {
     aggregateColumnScalar<ND, CostT, PathT>(a);
   }
-#if F6D_STEREO_HAVE_AVX512
+#if F6D_HAVE_AVX512
   else if constexpr (I == Isa::Avx512) {
     aggregateColumnAvx512<ND, CostT, PathT, kStream>(a);
   }
 #endif
-#if F6D_STEREO_HAVE_AVX2
+#if F6D_HAVE_AVX2
   else if constexpr (I == Isa::Avx2) {
     aggregateColumnAvx2<ND, CostT, PathT, kStream>(a);
   }
 #endif
-#if F6D_STEREO_HAVE_SSE2
+#if F6D_HAVE_SSE2
   else if constexpr (I == Isa::Sse2) {
     aggregateColumnSse2<ND, CostT, PathT, kStream>(a);
   }
 #endif
 }
+
+#if F6D_HAVE_AVX512
+F6D_TARGET_AVX512_BEGIN
+/// p2Run's body for uint8 path costs: 64 pixels per step through the 256-entry table in four
+/// registers (VBMI byte permutes). Returns the number of pixels done (a multiple of 64).
+inline int p2RunBytesAvx512(const std::uint8_t* a, const std::uint8_t* b, const std::uint8_t* lut,
+                            std::uint8_t* out, int n) {
+  int x = 0;
+  const __m512i t0 = _mm512_loadu_si512(lut), t1 = _mm512_loadu_si512(lut + 64);
+  const __m512i t2 = _mm512_loadu_si512(lut + 128), t3 = _mm512_loadu_si512(lut + 192);
+  for (; x + 64 <= n; x += 64) {
+    const __m512i va = _mm512_loadu_si512(a + x), vb = _mm512_loadu_si512(b + x);
+    const __m512i idx = _mm512_or_si512(_mm512_subs_epu8(va, vb), _mm512_subs_epu8(vb, va));
+    const __m512i lo = _mm512_permutex2var_epi8(t0, idx, t1);
+    const __m512i hi = _mm512_permutex2var_epi8(t2, idx, t3);
+    _mm512_storeu_si512(out + x, _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi));
+  }
+  return x;
+}
+F6D_TARGET_END
+#endif
 
 /// P2' of one direction for a run of pixels: out[x] = lut[|a[x] - b[x]|] for x in [0, n).
 /// (b points at the previous pixels along the path, already shifted.)
@@ -615,20 +628,11 @@ template <Isa I, class PathT>
 inline void p2Run(const std::uint8_t* a, const std::uint8_t* b, const PathT* lut, PathT* out,
                   int n) {
   int x = 0;
-#if F6D_STEREO_HAVE_AVX512 && defined(__AVX512VBMI__)
-  if constexpr (I == Isa::Avx512 && std::is_same_v<PathT, std::uint8_t>) {
-    const __m512i t0 = _mm512_loadu_si512(lut), t1 = _mm512_loadu_si512(lut + 64);
-    const __m512i t2 = _mm512_loadu_si512(lut + 128), t3 = _mm512_loadu_si512(lut + 192);
-    for (; x + 64 <= n; x += 64) {
-      const __m512i va = _mm512_loadu_si512(a + x), vb = _mm512_loadu_si512(b + x);
-      const __m512i idx = _mm512_or_si512(_mm512_subs_epu8(va, vb), _mm512_subs_epu8(vb, va));
-      const __m512i lo = _mm512_permutex2var_epi8(t0, idx, t1);
-      const __m512i hi = _mm512_permutex2var_epi8(t2, idx, t3);
-      _mm512_storeu_si512(out + x, _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi));
-    }
-  }
+#if F6D_HAVE_AVX512
+  if constexpr (I == Isa::Avx512 && std::is_same_v<PathT, std::uint8_t>)
+    x = p2RunBytesAvx512(a, b, lut, out, n);
 #endif
-#if F6D_STEREO_HAVE_SSE2
+#if F6D_HAVE_SSE2
   if constexpr (I == Isa::Sse2) {
     // SSE2 has no byte shuffle: |a - b| of 16 pixels at once, then 16 table reads. (Half the
     // instructions of the scalar loop, which widens, subtracts and takes |.| per pixel.)
@@ -673,7 +677,7 @@ inline void prefetch(const void* p) {
 }
 
 inline void storeFence() {
-#if F6D_STEREO_HAVE_SSE2 || F6D_STEREO_HAVE_AVX2 || F6D_STEREO_HAVE_AVX512
+#if F6D_HAVE_SSE2
   _mm_sfence();
 #endif
 }
@@ -703,7 +707,8 @@ inline WtaResult wtaColumnScalar(const std::uint16_t* s, int vb, int ve) {
   return r;
 }
 
-#if F6D_STEREO_HAVE_AVX512
+#if F6D_HAVE_AVX512
+F6D_TARGET_AVX512_BEGIN
 /// Branch-free apart from the loops over the span (the position of the minimum is data
 /// dependent and would mispredict).
 inline WtaResult wtaColumnAvx512(const std::uint16_t* s, int n, int vb, int ve,
@@ -732,9 +737,11 @@ inline WtaResult wtaColumnAvx512(const std::uint16_t* s, int n, int vb, int ve,
   r.s_second = hminEpu16Avx512(m);
   return r;
 }
+F6D_TARGET_END
 #endif
 
-#if F6D_STEREO_HAVE_AVX2
+#if F6D_HAVE_AVX2
+F6D_TARGET_AVX2_BEGIN
 inline WtaResult wtaColumnAvx2(const std::uint16_t* s, int n, int vb, int ve, std::uint16_t best) {
   WtaResult r{-1, kInfCost, kInfCost};
   if (ve <= vb) return r;
@@ -757,9 +764,10 @@ inline WtaResult wtaColumnAvx2(const std::uint16_t* s, int n, int vb, int ve, st
   r.s_second = hminEpu16Avx2(m);
   return r;
 }
+F6D_TARGET_END
 #endif
 
-#if F6D_STEREO_HAVE_SSE2
+#if F6D_HAVE_SSE2
 inline WtaResult wtaColumnSse2(const std::uint16_t* s, int n, int vb, int ve, std::uint16_t best) {
   WtaResult r{-1, kInfCost, kInfCost};
   if (ve <= vb) return r;
@@ -800,17 +808,17 @@ inline WtaResult wtaColumn(const std::uint16_t* s, int n, int vb, int ve, std::u
     (void)s_min;
     return wtaColumnScalar(s, vb, ve);
   }
-#if F6D_STEREO_HAVE_AVX512
+#if F6D_HAVE_AVX512
   else if constexpr (I == Isa::Avx512) {
     return wtaColumnAvx512(s, n, vb, ve, s_min);
   }
 #endif
-#if F6D_STEREO_HAVE_AVX2
+#if F6D_HAVE_AVX2
   else if constexpr (I == Isa::Avx2) {
     return wtaColumnAvx2(s, n, vb, ve, s_min);
   }
 #endif
-#if F6D_STEREO_HAVE_SSE2
+#if F6D_HAVE_SSE2
   else if constexpr (I == Isa::Sse2) {
     return wtaColumnSse2(s, n, vb, ve, s_min);
   }
@@ -850,7 +858,8 @@ inline void wtaRightRowScalar(const std::uint16_t* srow, const RowSpans& L, std:
   }
 }
 
-#if F6D_STEREO_HAVE_AVX512
+#if F6D_HAVE_AVX512
+F6D_TARGET_AVX512_BEGIN
 inline void wtaRightRowAvx512(const std::uint16_t* srow, const RowSpans& L, std::uint16_t* rc,
                               std::int16_t* rd) {
   const __m512i iota = _mm512_set_epi16(31, 30, 29, 28, 27, 26, 25, 24, 23, 22, 21, 20, 19, 18, 17,
@@ -878,9 +887,11 @@ inline void wtaRightRowAvx512(const std::uint16_t* srow, const RowSpans& L, std:
         _mm512_storeu_si512(rd + j, _mm512_mask_mov_epi16(dd, upd, dv));
       }
 }
+F6D_TARGET_END
 #endif
 
-#if F6D_STEREO_HAVE_AVX2
+#if F6D_HAVE_AVX2
+F6D_TARGET_AVX2_BEGIN
 inline void wtaRightRowAvx2(const std::uint16_t* srow, const RowSpans& L, std::uint16_t* rc,
                             std::int16_t* rd) {
   const __m256i iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
@@ -908,9 +919,10 @@ inline void wtaRightRowAvx2(const std::uint16_t* srow, const RowSpans& L, std::u
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(rd + j), _mm256_blendv_epi8(dd, dv, upd));
       }
 }
+F6D_TARGET_END
 #endif
 
-#if F6D_STEREO_HAVE_SSE2
+#if F6D_HAVE_SSE2
 inline void wtaRightRowSse2(const std::uint16_t* srow, const RowSpans& L, std::uint16_t* rc,
                             std::int16_t* rd) {
   const __m128i iota = _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7);
@@ -947,21 +959,59 @@ inline void wtaRightRow(const std::uint16_t* srow, const RowSpans& L, std::uint1
   if constexpr (I == Isa::Scalar) {
     wtaRightRowScalar(srow, L, rc, rd);
   }
-#if F6D_STEREO_HAVE_AVX512
+#if F6D_HAVE_AVX512
   else if constexpr (I == Isa::Avx512) {
     wtaRightRowAvx512(srow, L, rc, rd);
   }
 #endif
-#if F6D_STEREO_HAVE_AVX2
+#if F6D_HAVE_AVX2
   else if constexpr (I == Isa::Avx2) {
     wtaRightRowAvx2(srow, L, rc, rd);
   }
 #endif
-#if F6D_STEREO_HAVE_SSE2
+#if F6D_HAVE_SSE2
   else if constexpr (I == Isa::Sse2) {
     wtaRightRowSse2(srow, L, rc, rd);
   }
 #endif
 }
+
+// ------------------------------------------------------------------------------------------
+// Run-time dispatch: the kernels of one instruction set, chosen once per pass.
+// ------------------------------------------------------------------------------------------
+template <int ND, class CostT, class PathT>
+struct SgmKernels {
+  void (*aggregate_stream)(ColumnArgs<ND, CostT, PathT>&);  ///< sums streamed (kStream)
+  void (*aggregate)(ColumnArgs<ND, CostT, PathT>&);         ///< sums stored, s_min computed
+  WtaResult (*wta)(const std::uint16_t*, int, int, int, std::uint16_t);
+  void (*p2_run)(const std::uint8_t*, const std::uint8_t*, const PathT*, PathT*, int);
+  void (*wta_right)(const std::uint16_t*, const RowSpans&, std::uint16_t*, std::int16_t*);
+
+  template <Isa I>
+  static constexpr SgmKernels of() {
+    return {&aggregateColumn<I, true, ND, CostT, PathT>,
+            &aggregateColumn<I, false, ND, CostT, PathT>, &wtaColumn<I>, &p2Run<I, PathT>,
+            &wtaRightRow<I>};
+  }
+  /// The kernels of `isa` (which must be compiled in: see f6d::checkedIsa).
+  static SgmKernels forIsa(Isa isa) {
+    switch (isa) {
+#if F6D_HAVE_AVX512
+      case Isa::Avx512:
+        return of<Isa::Avx512>();
+#endif
+#if F6D_HAVE_AVX2
+      case Isa::Avx2:
+        return of<Isa::Avx2>();
+#endif
+#if F6D_HAVE_SSE2
+      case Isa::Sse2:
+        return of<Isa::Sse2>();
+#endif
+      default:
+        return of<Isa::Scalar>();
+    }
+  }
+};
 
 }  // namespace f6d::stereo::detail

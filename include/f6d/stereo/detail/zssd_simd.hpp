@@ -2,10 +2,13 @@
 /// @file
 /// @brief A minimal int32 SIMD wrapper used by the ZSSD kernels (detail, not public API).
 ///
-/// `ZssdSimd<ZssdIsa>` exposes the same static functions for every instruction set, so the
-/// ZSSD kernels are written once as templates: `Scalar` has one lane (plain int32 code that
-/// the compiler may auto-vectorise), `Sse2` four, `Avx2` eight, `Avx512` sixteen. All operations
-/// are exact integer operations, so every instantiation gives bit-identical results.
+/// `ZssdSimd<Isa>` exposes the same static functions for every instruction set, so the ZSSD
+/// kernels are written once: `Scalar` has one lane (plain int32 code that the compiler may
+/// auto-vectorise), `Sse2` four, `Avx2` eight, `Avx512` sixteen. All operations are exact
+/// integer operations, so every instantiation gives bit-identical results. The AVX2 and
+/// AVX-512 wrappers are compiled for their target (f6d/core/simd.hpp regions) in every build;
+/// their functions can only be inlined into code of the same region, so the kernels that use
+/// them are compiled once per instruction set (detail/zssd_kernels.hpp).
 ///
 /// Lane semantics (all ISAs):
 /// - `V` holds kLanes int32 values, `M` a per-lane boolean mask.
@@ -26,93 +29,19 @@
 
 #include <cstdint>
 
-#include "f6d/stereo/detail/isa.hpp"
-
-#if (defined(__SSE2__) || defined(_M_X64)) && !defined(F6D_STEREO_FORCE_SCALAR)
-#include <emmintrin.h>
-#define F6D_ZSSD_HAVE_SSE2 1
-#else
-#define F6D_ZSSD_HAVE_SSE2 0
-#endif
+#include "f6d/core/simd.hpp"
 
 namespace f6d::stereo {
-
-/// @brief Instruction sets of the ZSSD kernels: those of f6d::stereo::Isa plus Sse2, the
-/// x86-64 baseline, so that a build without -march still runs vectorised ZSSD kernels.
-/// Sse2 exists on every x86-64 target (unless F6D_STEREO_FORCE_SCALAR is defined); Avx2 and
-/// Avx512 as in detail/isa.hpp. All give bit-identical results (tested).
-enum class ZssdIsa { Scalar, Sse2, Avx2, Avx512 };
-
-/// True when the ZSSD kernels for `isa` are compiled into this translation unit.
-constexpr bool zssdIsaAvailable(ZssdIsa isa) {
-  switch (isa) {
-    case ZssdIsa::Scalar:
-      return true;
-    case ZssdIsa::Sse2:
-      return F6D_ZSSD_HAVE_SSE2 != 0;
-    case ZssdIsa::Avx2:
-      return F6D_STEREO_HAVE_AVX2 != 0;
-    case ZssdIsa::Avx512:
-      return F6D_STEREO_HAVE_AVX512 != 0;
-  }
-  return false;
-}
-
-/// Name of a ZSSD instruction set ("scalar", "sse2", "avx2", "avx512").
-constexpr const char* zssdIsaName(ZssdIsa isa) {
-  switch (isa) {
-    case ZssdIsa::Scalar:
-      return "scalar";
-    case ZssdIsa::Sse2:
-      return "sse2";
-    case ZssdIsa::Avx2:
-      return "avx2";
-    case ZssdIsa::Avx512:
-      return "avx512";
-  }
-  return "?";
-}
-
-/// The ZSSD instruction set for a stereo Isa (Scalar stays the plain scalar code; Sse2 falls
-/// back to it when the ZSSD SSE2 kernels are not compiled in).
-constexpr ZssdIsa toZssdIsa(Isa isa) {
-  if (isa == Isa::Avx512) return ZssdIsa::Avx512;
-  if (isa == Isa::Avx2) return ZssdIsa::Avx2;
-  if (isa == Isa::Sse2 && F6D_ZSSD_HAVE_SSE2) return ZssdIsa::Sse2;
-  return ZssdIsa::Scalar;
-}
-
-/// The widest ZSSD instruction set compiled in (Scalar with F6D_STEREO_FORCE_SCALAR).
-#if defined(F6D_STEREO_FORCE_SCALAR)
-inline constexpr ZssdIsa kZssdBestIsa = ZssdIsa::Scalar;
-#elif F6D_STEREO_HAVE_AVX512
-inline constexpr ZssdIsa kZssdBestIsa = ZssdIsa::Avx512;
-#elif F6D_STEREO_HAVE_AVX2
-inline constexpr ZssdIsa kZssdBestIsa = ZssdIsa::Avx2;
-#elif F6D_ZSSD_HAVE_SSE2
-inline constexpr ZssdIsa kZssdBestIsa = ZssdIsa::Sse2;
-#else
-inline constexpr ZssdIsa kZssdBestIsa = ZssdIsa::Scalar;
-#endif
-
+using f6d::Isa;
 }  // namespace f6d::stereo
 
 namespace f6d::stereo::detail {
 
-template <ZssdIsa I>
+template <Isa I>
 struct ZssdSimd;
 
-/// out[v] = sqDiff(loadU8(a + v kLanes), loadU8(b + v kLanes)) for v < NV: the squared
-/// differences of NV kLanes consecutive bytes (the wrappers' sqDiffRow; SSE2 has its own).
-template <class S, int NV>
-inline void zssdSqDiffRowGeneric(const std::uint8_t* a, const std::uint8_t* b,
-                                 typename S::V* out) noexcept {
-  for (int v = 0; v < NV; ++v)
-    out[v] = S::sqDiff(S::loadU8(a + v * S::kLanes), S::loadU8(b + v * S::kLanes));
-}
-
 template <>
-struct ZssdSimd<ZssdIsa::Scalar> {
+struct ZssdSimd<Isa::Scalar> {
   static constexpr int kLanes = 1;
   using V = std::int32_t;
   using M = bool;
@@ -132,7 +61,7 @@ struct ZssdSimd<ZssdIsa::Scalar> {
   static V sqDiff(V a, V b) noexcept { return (a - b) * (a - b); }
   template <int NV>
   static void sqDiffRow(const std::uint8_t* a, const std::uint8_t* b, V* out) noexcept {
-    zssdSqDiffRowGeneric<ZssdSimd, NV>(a, b, out);
+    for (int v = 0; v < NV; ++v) out[v] = sqDiff(loadU8(a + v * kLanes), loadU8(b + v * kLanes));
   }
   static V min(V a, V b) noexcept { return a < b ? a : b; }
   static V max(V a, V b) noexcept { return a > b ? a : b; }
@@ -172,10 +101,10 @@ struct ZssdSimd<ZssdIsa::Scalar> {
   static V ftrunc(F a) noexcept { return static_cast<V>(a); }
 };
 
-#if F6D_ZSSD_HAVE_SSE2
+#if F6D_HAVE_SSE2
 // SSE2 only (the x86-64 baseline): 32-bit multiply, abs, min / max and blends are emulated.
 template <>
-struct ZssdSimd<ZssdIsa::Sse2> {
+struct ZssdSimd<Isa::Sse2> {
   static constexpr int kLanes = 4;
   using V = __m128i;
   using M = __m128i;
@@ -284,9 +213,10 @@ struct ZssdSimd<ZssdIsa::Sse2> {
 };
 #endif
 
-#if F6D_STEREO_HAVE_AVX2
+#if F6D_HAVE_AVX2
+F6D_TARGET_AVX2_BEGIN
 template <>
-struct ZssdSimd<ZssdIsa::Avx2> {
+struct ZssdSimd<Isa::Avx2> {
   static constexpr int kLanes = 8;
   using V = __m256i;
   using M = __m256i;
@@ -318,7 +248,7 @@ struct ZssdSimd<ZssdIsa::Avx2> {
   }
   template <int NV>
   static void sqDiffRow(const std::uint8_t* a, const std::uint8_t* b, V* out) noexcept {
-    zssdSqDiffRowGeneric<ZssdSimd, NV>(a, b, out);
+    for (int v = 0; v < NV; ++v) out[v] = sqDiff(loadU8(a + v * kLanes), loadU8(b + v * kLanes));
   }
   static V min(V a, V b) noexcept { return _mm256_min_epi32(a, b); }
   static V max(V a, V b) noexcept { return _mm256_max_epi32(a, b); }
@@ -365,11 +295,13 @@ struct ZssdSimd<ZssdIsa::Avx2> {
   }
   static V ftrunc(F a) noexcept { return _mm256_cvttps_epi32(a); }
 };
+F6D_TARGET_END
 #endif
 
-#if F6D_STEREO_HAVE_AVX512
+#if F6D_HAVE_AVX512
+F6D_TARGET_AVX512_BEGIN
 template <>
-struct ZssdSimd<ZssdIsa::Avx512> {
+struct ZssdSimd<Isa::Avx512> {
   static constexpr int kLanes = 16;
   using V = __m512i;
   using M = __mmask16;
@@ -397,7 +329,7 @@ struct ZssdSimd<ZssdIsa::Avx512> {
   }
   template <int NV>
   static void sqDiffRow(const std::uint8_t* a, const std::uint8_t* b, V* out) noexcept {
-    zssdSqDiffRowGeneric<ZssdSimd, NV>(a, b, out);
+    for (int v = 0; v < NV; ++v) out[v] = sqDiff(loadU8(a + v * kLanes), loadU8(b + v * kLanes));
   }
   static V min(V a, V b) noexcept { return _mm512_maskz_min_epi32(kAll, a, b); }
   static V max(V a, V b) noexcept { return _mm512_maskz_max_epi32(kAll, a, b); }
@@ -433,6 +365,7 @@ struct ZssdSimd<ZssdIsa::Avx512> {
   static F fselect(M m, F a, F b) noexcept { return _mm512_mask_blend_ps(m, b, a); }
   static V ftrunc(F a) noexcept { return _mm512_maskz_cvttps_epi32(kAll, a); }
 };
+F6D_TARGET_END
 #endif
 
 }  // namespace f6d::stereo::detail

@@ -1,8 +1,8 @@
 #pragma once
 /// @file
 /// @brief Scoring the stereo pipeline on rendered scenes against exact ground truth, by azimuth
-/// band (the figure of issue 3, item 7.3; paper Section 7.1: "less than 6 % relative error at
-/// 30 m").
+/// band (the paper's accuracy figure, Section 7.1: "less than 6 % relative error at 30 m").
+/// Uses the simulator (f6d/sim/); f6d/eval/ is the only production-side folder that does.
 ///
 /// Ground truth. SyntheticGroundTruth renders the scene straight through the virtual rectified
 /// rig that matches a RectificationMap (same virtual camera, same common orientation
