@@ -8,8 +8,8 @@
 #include <variant>
 #include <vector>
 
-#include "f6d/io/image_io.hpp"
 #include "f6d/io/cloud_ply.hpp"
+#include "f6d/io/image_io.hpp"
 #include "f6d/io/ply.hpp"
 #include "f6d/io/rig_file.hpp"
 #include "f6d/pipeline/presets.hpp"

@@ -78,10 +78,10 @@
   F6D_PRAGMA(clang attribute push(__attribute__((target(features))), apply_to = function))
 #define F6D_TARGET_END F6D_PRAGMA(clang attribute pop)
 #elif F6D_TARGET_ATTRIBUTES
-#define F6D_TARGET_BEGIN_(features)                                \
-  F6D_PRAGMA(GCC push_options)                                     \
-  F6D_PRAGMA(GCC target(features)) F6D_PRAGMA(GCC diagnostic push) \
-      F6D_PRAGMA(GCC diagnostic ignored "-Wpsabi")
+#define F6D_TARGET_BEGIN_(features) \
+  F6D_PRAGMA(GCC push_options)      \
+  F6D_PRAGMA(GCC target(features))  \
+  F6D_PRAGMA(GCC diagnostic push) F6D_PRAGMA(GCC diagnostic ignored "-Wpsabi")
 #define F6D_TARGET_END F6D_PRAGMA(GCC diagnostic pop) F6D_PRAGMA(GCC pop_options)
 #else
 #define F6D_TARGET_BEGIN_(features)
