@@ -403,8 +403,8 @@ int main(int argc, char** argv) {
         if (mode == cv::StereoSGBM::MODE_HH4) hh4 = r;
         rows.push_back(r);
       }
-      // MODE_HH4 filled by Hirschmueller's plain median fill, as issue 3 quotes it.
-      Row hh4_median{"OpenCV HH4 bs1, median fill (issue 3's reference)", {}, {}};
+      // MODE_HH4 filled by Hirschmueller's plain median fill (the usual reference figures).
+      Row hh4_median{"OpenCV HH4 bs1, median fill (reference)", {}, {}};
       for (const auto& s : scenes) {
         const DisparityImage d = opencvFilled(toMat(s.left), toMat(s.right),
                                               cv::StereoSGBM::MODE_HH4, true, ws, HoleFillParams());
@@ -418,8 +418,8 @@ int main(int argc, char** argv) {
           "  time per pair (mean, matcher construction to disparity, %d threads): f6d accurate "
           "%.1f ms, census+grad %.1f ms, xagg Mei %.1f ms\n",
           numThreads(), t_ours, t_plain, t_mei);
-      // Against the best OpenCV average and against MODE_HH4 (issue 3's reference, its best
-      // mode where the issue was measured): the ratio of averages and the scenes f6d is lower on.
+      // Against the best OpenCV average and against MODE_HH4 (the reference mode): the ratio of
+      // averages and the scenes f6d is lower on.
       auto compare = [&](const Row& ref, const std::string& name) {
         int better = 0;
         for (std::size_t i = 0; i < ours.nonocc.size(); ++i)

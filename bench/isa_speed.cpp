@@ -72,8 +72,8 @@ int main(int argc, char** argv) {
     f6d::sim::StereoFrame frame;
     renderer.render(scene.scene, 1.0, frame, 1);
     const f6d::RectificationMap<f6d::Equidistant<double>> rect(rig);
-    f6d::Image<std::uint8_t> l, r;
-    rect.remap(frame.left, frame.right, l, r);
+    f6d::Image<std::uint8_t> l(rect.size()), r(rect.size());
+    rect.remap(frame.left, frame.right, l.view(), r.view());
 
     f6d::stereo::SemiGlobalMatcher<f6d::stereo::CensusCost, 8> s8;
     f6d::stereo::SemiGlobalMatcher<f6d::stereo::CensusCost, 16> s16;
@@ -83,8 +83,24 @@ int main(int argc, char** argv) {
     f6d::stereo::DisparityImage d;
     const int D = 128;
     const double t8 = medianMs([&] { s8.compute(l, r, 0, D, d); }, runs);
+    // Stage medians of the 8-path matcher (cost preparation, aggregation, post-processing).
+    std::vector<double> prep, agg, post;
+    const double t8s = medianMs(
+        [&] {
+          s8.compute(l, r, 0, D, d);
+          prep.push_back(s8.timings().prepare_ms);
+          agg.push_back(s8.timings().aggregate_ms);
+          post.push_back(s8.timings().post_ms);
+        },
+        runs);
+    (void)t8s;
+    auto med = [](std::vector<double> v) {
+      std::sort(v.begin(), v.end());
+      return v[v.size() / 2];
+    };
     const double t16 = medianMs([&] { s16.compute(l, r, 0, D, d); }, runs);
-    const double tremap = medianMs([&] { rect.remap(frame.left, frame.right, l, r); }, 3 * runs);
+    const double tremap =
+        medianMs([&] { rect.remap(frame.left, frame.right, l.view(), r.view()); }, 3 * runs);
     const double tzssd = medianMs([&] { zssd.compute(l, r, d); }, 3 * runs);
 
     std::printf("f6d-isa-speed: compiler flags: %s\n", F6D_BENCH_COMPILER_FLAGS);
@@ -92,14 +108,18 @@ int main(int argc, char** argv) {
                 f6d::isaName(isa), f6d::isaName(s8.isa()), f6d::isaName(zssd.isa()),
                 f6d::isaName(rect.isa()), f6d::numThreads(), runs);
     std::printf("  SGM census 8 paths  %dx%dx%d  %8.2f ms\n", l.width(), l.height(), D, t8);
+    std::printf("    stages: cost preparation %.2f, aggregation %.2f, post-processing %.2f ms\n",
+                med(prep), med(agg), med(post));
     std::printf("  SGM census 16 paths %dx%dx%d  %8.2f ms\n", l.width(), l.height(), D, t16);
     std::printf("  remap both images   %dx%d      %8.3f ms\n", l.width(), l.height(), tremap);
     std::printf("  dense ZSSD          %dx%dx%d  %8.2f ms\n", l.width(), l.height(), D, tzssd);
     if (json)
       std::printf(
           "{\"flags\":\"%s\",\"isa\":\"%s\",\"threads\":%d,\"sgm8_ms\":%.3f,\"sgm16_ms\":%.3f,"
-          "\"remap_ms\":%.4f,\"zssd_ms\":%.3f}\n",
-          F6D_BENCH_COMPILER_FLAGS, f6d::isaName(isa), f6d::numThreads(), t8, t16, tremap, tzssd);
+          "\"remap_ms\":%.4f,\"zssd_ms\":%.3f,\"sgm8_prepare_ms\":%.3f,\"sgm8_aggregate_ms\":%.3f,"
+          "\"sgm8_post_ms\":%.3f}\n",
+          F6D_BENCH_COMPILER_FLAGS, f6d::isaName(isa), f6d::numThreads(), t8, t16, tremap, tzssd,
+          med(prep), med(agg), med(post));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "f6d-isa-speed: error: %s\n", e.what());
     return 1;

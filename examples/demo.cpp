@@ -1,6 +1,6 @@
 // f6d-demo: fisheye6d on the simulated intersection of the paper's Fig. 13.
 //
-// Stages (later issues add tracking and 6D Vision after 4):
+// Stages (tracking and 6D Vision are planned after 4):
 //   1. scene    - the intersection scene and the paper's default fisheye rig (f = 500 px,
 //                 b = 0.5 m, 1628 x 1236)
 //   2. render   - the stereo pair at the requested time with its ground truth, and the exact

@@ -433,11 +433,9 @@ class SemiGlobalMatcher {
                     const DisparityRange& range, DisparityImage& disparity, bool final) {
     const auto t0 = std::chrono::steady_clock::now();
     threads_ = std::max(1, numThreads());
-    // The costs' team form of prepare() splits its work in two (cost/concept.hpp).
-    const int threads = std::min(2, threads_);
     if constexpr (detail::HasSetDisparityRange<Cost>::value) cost_.setDisparityRange(range);
     if constexpr (detail::HasTeamPrepare<Cost>::value)
-      cost_.prepare(left, right, *team_, threads);
+      cost_.prepare(left, right, *team_, threads_);
     else
       cost_.prepare(left, right);
     const int max_cost = cost_.maxCost();

@@ -23,8 +23,9 @@
 /// (SWAR popcount, the x86-64 baseline), each tested bit-exact against the scalar reference
 /// (costRowIsa<Isa::Scalar>); isa() says which one costRow() runs (f6d/core/simd.hpp).
 ///
-/// Threading: prepare(left, right, team, threads) transforms the two images on two threads
-/// (results independent of the thread count); costRow() is const and re-entrant.
+/// Threading: prepare(left, right, team, threads) transforms both images in bands of rows, one
+/// band of each per thread (results independent of the thread count); costRow() is const and
+/// re-entrant.
 
 #include <algorithm>
 #include <bitset>
@@ -115,6 +116,22 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
                      const std::uint8_t* column_step_y = nullptr);
 
 namespace detail {
+/// censusTransform split in two: the padded image, the sample offsets and the output size
+/// (censusSetup), then any rows (censusRows), so that bands of rows can run on several threads.
+struct CensusJob {
+  CensusParams p;
+  const std::uint8_t* column_step_y = nullptr;
+  ImageView<const std::uint8_t> pad;
+  int w = 0, h = 0, rx = 0, ry = 0, n = 0, reverse_pad = 0;
+  int offx[kMaxCensusColumnStep + 1][64], offy[kMaxCensusColumnStep + 1][64];
+};
+template <class D>
+void censusSetup(ImageView<const std::uint8_t> img, const CensusParams& p, Image<D>& out,
+                 Image<std::uint8_t>& padded, int reverse_pad, const std::uint8_t* column_step_y,
+                 CensusJob& job);
+template <class D>
+void censusRows(const CensusJob& job, Image<D>& out, int y0, int y1);
+
 /// The sample offsets of a descriptor, one per bit in bit order (most significant first):
 /// raster order over the window without the centre (Full), with it (Mean), or its first half
 /// (CenterSymmetric: offset o compares p + o with p - o). Returns their number (<= 64).
@@ -285,25 +302,32 @@ class CensusCost : public CostPolicy<CensusCost> {
       sl = step_left_.data();
       sr = step_right_.data();
     }
+    // Both transforms set up here, then their rows in bands, one band of each image per
+    // thread (rows are independent: the result does not depend on the thread count).
+    detail::CensusJob jl, jr;
+    if (narrow_) {
+      detail::censusSetup(left, params_, left32_, padded_[0], 0, sl, jl);
+      detail::censusSetup(right, params_, right32_, padded_[1], kPad, sr, jr);
+    } else {
+      detail::censusSetup(left, params_, left_desc_, padded_[0], 0, sl, jl);
+      detail::censusSetup(right, params_, right_rev_, padded_[1], kPad, sr, jr);
+    }
+    const int bands = team ? std::clamp(threads, 1, height_) : 1;
     auto work = [&](int i) {
+      const int y0 = int(std::int64_t(height_) * i / bands);
+      const int y1 = int(std::int64_t(height_) * (i + 1) / bands);
       if (narrow_) {
-        if (i == 0)
-          censusTransform(left, params_, left32_, padded_[0], 0, sl);
-        else
-          censusTransform(right, params_, right32_, padded_[1], kPad, sr);
+        detail::censusRows(jl, left32_, y0, y1);
+        detail::censusRows(jr, right32_, y0, y1);
       } else {
-        if (i == 0)
-          censusTransform(left, params_, left_desc_, padded_[0], 0, sl);
-        else
-          censusTransform(right, params_, right_rev_, padded_[1], kPad, sr);
+        detail::censusRows(jl, left_desc_, y0, y1);
+        detail::censusRows(jr, right_rev_, y0, y1);
       }
     };
-    if (team)
-      team->run(threads, work);
-    else {
+    if (bands > 1)
+      team->runEach(bands, work);
+    else
       work(0);
-      work(1);
-    }
     if (!shift_.empty()) {
       requireSameSize(right, shift_, "CensusCost::prepare (right image and column shift)");
       if (narrow_)
@@ -329,10 +353,12 @@ class CensusCost : public CostPolicy<CensusCost> {
 // Implementation
 // ---------------------------------------------------------------------------------------------
 
+namespace detail {
+
 template <class D>
-void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, Image<D>& out,
-                     Image<std::uint8_t>& padded, int reverse_pad,
-                     const std::uint8_t* column_step_y) {
+void censusSetup(ImageView<const std::uint8_t> img, const CensusParams& p, Image<D>& out,
+                 Image<std::uint8_t>& padded, int reverse_pad, const std::uint8_t* column_step_y,
+                 CensusJob& job) {
   static_assert(std::is_same_v<D, std::uint64_t> || std::is_same_v<D, std::uint32_t>,
                 "censusTransform: descriptors are uint64 or uint32");
   require(sizeof(D) == 8 || p.bits() <= 32, "censusTransform: ", p.bits(),
@@ -365,21 +391,38 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
     std::memset(d + rx + w, s[w - 1], std::size_t(rx));
   }
   // Sample offsets: slot 0 with p.step_y, slot k with the column step k (same count).
-  int offx[kMaxCensusColumnStep + 1][64], offy[kMaxCensusColumnStep + 1][64];
-  const int n = detail::censusOffsets(p, offx[0], offy[0]);
+  job.n = detail::censusOffsets(p, job.offx[0], job.offy[0]);
   for (int k = 1; column_step_y && k <= kmax; ++k) {
     CensusParams pk = p;
     pk.step_y = k;
-    detail::censusOffsets(pk, offx[k], offy[k]);
+    detail::censusOffsets(pk, job.offx[k], job.offy[k]);
   }
   out.resize(w + 2 * reverse_pad, h);
+  job.p = p;
+  job.column_step_y = column_step_y;
+  job.pad = padded.view();
+  job.w = w;
+  job.h = h;
+  job.rx = rx;
+  job.ry = ry;
+  job.reverse_pad = reverse_pad;
+}
+
+/// Rows [y0, y1) of the transform prepared by censusSetup.
+template <class D>
+void censusRows(const CensusJob& job, Image<D>& out, int y0, int y1) {
+  const CensusParams& p = job.p;
+  const std::uint8_t* column_step_y = job.column_step_y;
+  const int w = job.w, rx = job.rx, ry = job.ry, n = job.n, reverse_pad = job.reverse_pad;
+  const auto& offx = job.offx;
+  const auto& offy = job.offy;
   const CensusMode mode = p.mode;
   // Mean mode: the rounded window mean is computed per block of the output row.
-  const ImageView<const std::uint8_t> pad = padded.view();
+  const ImageView<const std::uint8_t> pad = job.pad;
   constexpr int kBlock = 256;
   alignas(64) std::uint8_t bits8[kBlock];
   alignas(64) std::uint64_t acc[kBlock];
-  for (int y = 0; y < h; ++y) {
+  for (int y = y0; y < y1; ++y) {
     const std::uint8_t* centre = pad.row(y + ry) + rx;
     D* orow = out.row(y);
     // Blocks of at most kBlock columns with one vertical step.
@@ -444,6 +487,16 @@ void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, I
       for (int j = w; j < w + reverse_pad; ++j) o[j] = o[w - 1];
     }
   }
+}
+}  // namespace detail
+
+template <class D>
+void censusTransform(ImageView<const std::uint8_t> img, const CensusParams& p, Image<D>& out,
+                     Image<std::uint8_t>& padded, int reverse_pad,
+                     const std::uint8_t* column_step_y) {
+  detail::CensusJob job;
+  detail::censusSetup(img, p, out, padded, reverse_pad, column_step_y, job);
+  detail::censusRows(job, out, 0, job.h);
 }
 
 namespace detail {

@@ -30,8 +30,9 @@
 /// Optional, used by the matchers when present:
 ///
 ///     void prepare(left, right, detail::ThreadTeam& team, int threads);      HasTeamPrepare
-///         // prepare() split over team.run(threads, f): f(0), f(1); the same result for any
-///         // `threads`. The matchers call it instead of prepare(left, right).
+///         // prepare() split over up to `threads` threads of the team (team.runEach(n, f) with
+///         // n <= threads, or team.run(threads, f) for two items); the same result for any
+///         // `threads`. The matchers call it with their thread count instead of prepare().
 ///     void setDisparityRange(const DisparityRange& range);              HasSetDisparityRange
 ///         // called by the SGM with the search range before every prepare() (a cost that
 ///         // precomputes a volume, e.g. CrossAggregatedCost)
