@@ -36,6 +36,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "bench_info.hpp"
+#include "compare_common.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/core/simd.hpp"
 #if __has_include(<stb_image.h>) && __has_include(<stb_image_write.h>)
@@ -51,33 +52,15 @@
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using f6d::bench::Clock;
 using Fisheye = f6d::Equidistant<double>;
 using Map = f6d::RectificationMap<Fisheye>;
 
-double msSince(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : v[v.size() / 2];
-}
-
+using f6d::bench::median;
+using f6d::bench::msSince;
+using f6d::bench::wrap;
 std::string loadAverage() {
-  std::ifstream f("/proc/loadavg");
-  std::string a, b, c;
-  if (!(f >> a >> b >> c)) return "n/a";
-  return a + " " + b + " " + c;
-}
-
-cv::Mat wrap(const f6d::Image<std::uint8_t>& img) {
-  return cv::Mat(img.height(), img.width(), CV_8UC1, const_cast<std::uint8_t*>(img.data()),
-                 static_cast<std::size_t>(img.stride()));
-}
-cv::Mat wrap(f6d::Image<float>& img) {
-  return cv::Mat(img.height(), img.width(), CV_32FC1, img.data(),
-                 static_cast<std::size_t>(img.stride()) * sizeof(float));
+  return f6d::bench::loadAverageText();
 }
 
 struct Diff {

@@ -41,6 +41,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "bench_info.hpp"
+#include "compare_common.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/eval/disparity_eval.hpp"
 #include "f6d/io/image_io.hpp"
@@ -67,10 +68,7 @@ const int kScales[] = {16, 8, 8, 8, 8, 8};
 constexpr int kNumDisp = 64;
 
 double loadAverage() {
-  std::ifstream in("/proc/loadavg");
-  double l = -1;
-  in >> l;
-  return l;
+  return f6d::bench::loadAverage1();
 }
 
 cv::Mat toMat(const Image<std::uint8_t>& img) {

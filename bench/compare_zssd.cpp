@@ -41,6 +41,7 @@
 #include <opencv2/core.hpp>
 
 #include "bench_info.hpp"
+#include "compare_common.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/io/image_io.hpp"
 #include "f6d/rectify/rectification.hpp"
@@ -51,28 +52,14 @@
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using f6d::bench::Clock;
 using Fisheye = f6d::Equidistant<double>;
 
-double msSince(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : v[v.size() / 2];
-}
-
+using f6d::bench::median;
+using f6d::bench::msSince;
+using f6d::bench::wrap;
 std::string loadAverage() {
-  std::ifstream f("/proc/loadavg");
-  std::string a, b, c;
-  if (!(f >> a >> b >> c)) return "n/a";
-  return a + " " + b + " " + c;
-}
-
-cv::Mat wrap(const f6d::Image<std::uint8_t>& img) {
-  return cv::Mat(img.height(), img.width(), CV_8UC1, const_cast<std::uint8_t*>(img.data()),
-                 static_cast<std::size_t>(img.stride()));
+  return f6d::bench::loadAverageText();
 }
 
 struct Pair {

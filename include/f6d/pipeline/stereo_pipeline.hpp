@@ -102,13 +102,6 @@ struct ConfigHasDenseStereo : std::false_type {};
 template <class C>
 struct ConfigHasDenseStereo<C, std::void_t<typename C::DenseStereo>> : std::true_type {};
 
-template <class V>
-struct IsRectifiedCamera : std::false_type {};
-template <typename S>
-struct IsRectifiedCamera<Cylindrical<S>> : std::true_type {};
-template <typename S>
-struct IsRectifiedCamera<Pinhole<S>> : std::true_type {};
-
 }  // namespace detail
 
 /// @brief Compile-time check of a pipeline configuration (see the file comment); a failing

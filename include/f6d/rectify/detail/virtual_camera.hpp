@@ -12,6 +12,7 @@
 /// Threading: stateless.
 
 #include <cmath>
+#include <type_traits>
 
 #include "f6d/camera/cylindrical.hpp"
 #include "f6d/camera/pinhole.hpp"
@@ -20,9 +21,18 @@
 
 namespace f6d::detail {
 
+/// The one test of "a camera type usable as the rectified (virtual) camera": Cylindrical<S>
+/// and Pinhole<S>, the kinds VirtualCameraTraits describes.
+template <class V>
+struct IsRectifiedCamera : std::false_type {};
+template <typename S>
+struct IsRectifiedCamera<Cylindrical<S>> : std::true_type {};
+template <typename S>
+struct IsRectifiedCamera<Pinhole<S>> : std::true_type {};
+
 template <class Virtual>
 struct VirtualCameraTraits {
-  static_assert(sizeof(Virtual) == 0,
+  static_assert(IsRectifiedCamera<Virtual>::value,
                 "RectificationMap: the virtual camera must be f6d::Cylindrical<S> or "
                 "f6d::Pinhole<S>");
 };
