@@ -15,6 +15,7 @@
 #include "f6d/core/parallel.hpp"
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/census_gradient.hpp"
+#include "f6d/stereo/cost/cross_aggregation.hpp"
 #include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/stereo/sgm.hpp"
 #include "test_sgm_scenes.hpp"
@@ -373,6 +374,8 @@ TEST_CASE("SGM output does not depend on the thread count (1, 2, 3, 4, 7 threads
   q.p2 = 600;
   checkThreadCounts<ScaledCensus, 8>(l, r, randomRange(173, rng), q);
   checkThreadCounts<MutualInformationCost, 16>(sc.left, sc.right, range, p);
+  // The accurate preset's cost: census+gradient planes in bands, cross aggregation in slices.
+  checkThreadCounts<CrossAggregatedCost<CensusGradientCost>, 8>(sc.left, sc.right, range, p);
 }
 
 TEST_CASE("SGM respects per-column disparity ranges", "[sgm][range]") {

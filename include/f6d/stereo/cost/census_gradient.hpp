@@ -18,7 +18,8 @@
 ///
 /// Policy of the matching-cost concept (cost/concept.hpp), cost_type = std::uint8_t; costRow()
 /// has scalar, SSE2, AVX2 and AVX-512 versions, tested bit-exact (costRowIsa<Isa>).
-/// Threading: prepare() may use two threads (team form); costRow() is const and re-entrant.
+/// Threading: prepare() splits its rows over the team's threads (team form; results independent
+/// of the thread count); costRow() is const and re-entrant.
 
 #include <algorithm>
 #include <cstddef>
@@ -110,11 +111,11 @@ class CensusGradientCost : public CostPolicy<CensusGradientCost> {
   /// Planes per image row (6 rows of the plane image per image row): gradient value, its
   /// half-pixel min and max, intensity value, min, max. The right image is stored reversed and
   /// padded (column j + kPad = image column clamp(width - 1 - j)), like CensusCost.
+  /// Rows [y0, y1) of the six planes of img (planes sized by the caller: w + 2 kPad by 6 h).
   static void buildPlanes(ImageView<const std::uint8_t> img, int cap, bool reverse,
-                          Image<std::uint8_t>& planes) {
+                          Image<std::uint8_t>& planes, int y0, int y1) {
     const int w = img.width(), h = img.height();
-    planes.resize(w + 2 * kPad, 6 * h);
-    for (int y = 0; y < h; ++y) {
+    for (int y = y0; y < y1; ++y) {
       const std::uint8_t* r0 = img.row(std::max(y - 1, 0));
       const std::uint8_t* r1 = img.row(y);
       const std::uint8_t* r2 = img.row(std::min(y + 1, h - 1));
@@ -156,15 +157,20 @@ class CensusGradientCost : public CostPolicy<CensusGradientCost> {
       census_.prepare(left, right, *team, threads);
     else
       census_.prepare(left, right);
+    // Both images' planes in bands of rows, one band of each per thread (rows are
+    // independent: the result does not depend on the thread count).
+    const int h = left.height();
+    for (auto& p : planes_) p.resize(width_ + 2 * kPad, 6 * h);
+    const int bands = team ? std::clamp(threads, 1, h) : 1;
     auto work = [&](int i) {
-      buildPlanes(i == 0 ? left : right, params_.gradient_cap, i == 1, planes_[i]);
+      const int y0 = int(std::int64_t(h) * i / bands), y1 = int(std::int64_t(h) * (i + 1) / bands);
+      buildPlanes(left, params_.gradient_cap, false, planes_[0], y0, y1);
+      buildPlanes(right, params_.gradient_cap, true, planes_[1], y0, y1);
     };
-    if (team)
-      team->run(threads, work);
-    else {
+    if (bands > 1)
+      team->runEach(bands, work);
+    else
       work(0);
-      work(1);
-    }
     if (!shift_.empty()) {
       requireSameSize(right, shift_, "CensusGradientCost::prepare (right image and column shift)");
       detail::shiftReversedRows(planes_[1], shift_, kPad, 0, right.height(), 6, shift_row_);

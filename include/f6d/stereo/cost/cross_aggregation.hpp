@@ -51,10 +51,10 @@
 /// 1628 x 400 x 128 real-time path would need 167 MB + 56 MB more and keeps plain census.
 /// No allocation once image size, range and L1 stop growing.
 ///
-/// Threading: prepare() may use two threads (team form; Base's team form is used when it has
-/// one): the base costs are filled by row halves, the aggregation by disparity halves, with
-/// identical results for any thread count. costRow() is const and re-entrant (it only reads
-/// the volume). prepare() is not synchronised with costRow().
+/// Threading: prepare() uses the team's threads (team form; Base's team form is used when it
+/// has one): the base costs are filled by bands of rows, the aggregation by slices of 16
+/// disparities, one per thread, with identical results for any thread count. costRow() is const and
+/// re-entrant (it only reads the volume). prepare() is not synchronised with costRow().
 
 #include <algorithm>
 #include <cstddef>
@@ -239,7 +239,8 @@ class CrossAggregatedCost : public CostWrapper<CrossAggregatedCost<Base>, Base> 
   /// Bytes of working memory held now (including Base's where it reports them).
   std::size_t workspaceBytes() const {
     std::size_t b = vol_.bytes() + arms_.bytes() + counts_.bytes() + recip_.bytes();
-    for (int t = 0; t < 2; ++t) b += ring_[t].bytes() + pref_[t].bytes() + rowbuf_[t].bytes();
+    for (std::size_t t = 0; t < ring_.size(); ++t)
+      b += ring_[t].bytes() + pref_[t].bytes() + rowbuf_[t].bytes();
     return b + Wrapper::workspaceBytes();
   }
 
@@ -267,35 +268,46 @@ class CrossAggregatedCost : public CostWrapper<CrossAggregatedCost<Base>, Base> 
     h_ = left.height();
     d_ = d1_ - d0_;
     dp_ = std::size_t((d_ + 15) / 16 * 16);
-    split_ = std::min(dp_, (dp_ / 2 + 15) / 16 * 16);
+    // Slices of whole 16-disparity groups, one per thread (the aggregation of a disparity
+    // does not depend on the others: the result does not depend on the slices).
+    const int groups = int(dp_ / 16);
+    slices_ = team ? std::clamp(threads, 1, std::max(1, std::min(groups, h_))) : 1;
+    slice_begin_.resize(std::size_t(slices_) + 1);
+    for (int t = 0; t <= slices_; ++t)
+      slice_begin_[std::size_t(t)] = std::size_t(groups * t / slices_) * 16;
     const std::size_t wh = std::size_t(w_) * std::size_t(h_);
     vol_.reserve(wh * dp_);
     setupBaseLayout();
     computeSupports(left);
 
-    auto fill = [&](int t) {
-      const int y0 = t == 0 ? 0 : h_ / 2, y1 = t == 0 ? h_ / 2 : h_;
-      for (int y = y0; y < y1; ++y) fillRow(y, rowbuf_[t].data());
+    auto fill = [&](int t) {  // rows in bands, one per slice's thread
+      const int y0 = int(std::int64_t(h_) * t / slices_),
+                y1 = int(std::int64_t(h_) * (t + 1) / slices_);
+      for (int y = y0; y < y1; ++y) fillRow(y, rowbuf_[std::size_t(t)].data());
     };
     auto aggregate = [&](int t) {
-      const std::size_t j0 = t == 0 ? 0 : split_, j1 = t == 0 ? split_ : dp_;
+      const std::size_t j0 = slice_begin_[std::size_t(t)], j1 = slice_begin_[std::size_t(t) + 1];
       if (j1 <= j0) return;
       for (int it = 0; it < params_.iterations; ++it) aggregateSlice(it % 2 == 0, j0, j1, t);
     };
-    for (int t = 0; t < 2; ++t) {
-      rowbuf_[t].reserve(std::size_t(std::max<std::int64_t>(layout_.row_size, kCostChunk)));
-      const std::size_t dt = t == 0 ? split_ : dp_ - split_;
-      ring_[t].reserve(std::size_t(2 * params_.l1) * std::size_t(w_) * dt + 1);
-      pref_[t].reserve(std::size_t(w_ + 1) * dt + 1);
+    if (ring_.size() < std::size_t(slices_)) {
+      ring_.resize(std::size_t(slices_));
+      pref_.resize(std::size_t(slices_));
+      rowbuf_.resize(std::size_t(slices_));
     }
-    if (team) {
-      team->run(threads, fill);
-      team->run(threads, aggregate);
+    for (int t = 0; t < slices_; ++t) {
+      const auto ut = std::size_t(t);
+      rowbuf_[ut].reserve(std::size_t(std::max<std::int64_t>(layout_.row_size, kCostChunk)));
+      const std::size_t dt = slice_begin_[ut + 1] - slice_begin_[ut];
+      ring_[ut].reserve(std::size_t(2 * params_.l1) * std::size_t(w_) * dt + 1);
+      pref_[ut].reserve(std::size_t(w_ + 1) * dt + 1);
+    }
+    if (slices_ > 1) {
+      team->runEach(slices_, fill);
+      team->runEach(slices_, aggregate);
     } else {
       fill(0);
-      fill(1);
       aggregate(0);
-      aggregate(1);
     }
   }
 
@@ -483,15 +495,16 @@ class CrossAggregatedCost : public CostWrapper<CrossAggregatedCost<Base>, Base> 
   CrossAggregationParams params_;
   int d0_ = 0, d1_ = 0, d_ = 0;
   int w_ = 0, h_ = 0;
-  std::size_t dp_ = 16;                  ///< stored disparities per pixel (d_ rounded up to 16)
-  std::size_t split_ = 0;                ///< first disparity index of thread 1's slice
-  AlignedBuffer<std::uint16_t> vol_;     ///< fixed-point costs, [y][x][j]
-  AlignedBuffer<std::uint8_t> arms_;     ///< hl, hr, up, dn planes
-  AlignedBuffer<std::uint16_t> counts_;  ///< n(p) of H-V, then of V-H
-  AlignedBuffer<std::uint64_t> recip_;   ///< ceil(2^44 / n)
+  std::size_t dp_ = 16;                   ///< stored disparities per pixel (d_ rounded up to 16)
+  int slices_ = 1;                        ///< disparity slices (threads) of the last prepare()
+  std::vector<std::size_t> slice_begin_;  ///< first disparity index of each slice, then dp_
+  AlignedBuffer<std::uint16_t> vol_;      ///< fixed-point costs, [y][x][j]
+  AlignedBuffer<std::uint8_t> arms_;      ///< hl, hr, up, dn planes
+  AlignedBuffer<std::uint16_t> counts_;   ///< n(p) of H-V, then of V-H
+  AlignedBuffer<std::uint64_t> recip_;    ///< ceil(2^44 / n)
   int recip_n_ = 0;
-  AlignedBuffer<std::uint32_t> ring_[2], pref_[2];
-  AlignedBuffer<cost_type> rowbuf_[2];
+  std::vector<AlignedBuffer<std::uint32_t>> ring_, pref_;  ///< per slice
+  std::vector<AlignedBuffer<cost_type>> rowbuf_;           ///< per slice
   std::vector<std::int32_t> sb_, se_, vb_, ve_;
   std::vector<std::int64_t> off_;
   CostRowLayout layout_;

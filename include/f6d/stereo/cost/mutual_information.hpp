@@ -42,6 +42,7 @@
 #include "f6d/image/image.hpp"
 #include "f6d/stereo/cost/census.hpp"
 #include "f6d/stereo/cost/concept.hpp"
+#include "f6d/stereo/cost/policy_base.hpp"
 #include "f6d/stereo/disparity.hpp"
 
 namespace f6d::stereo {
@@ -111,7 +112,7 @@ F6D_TARGET_END
 }  // namespace detail
 
 /// @brief Hierarchical mutual information cost (see the file comment).
-class MutualInformationCost {
+class MutualInformationCost : public CostPolicy<MutualInformationCost> {
  public:
   using cost_type = std::uint8_t;
   static constexpr const char* kName = "mi";
@@ -184,22 +185,9 @@ class MutualInformationCost {
     buildTable(n);
   }
 
-  /// Keeps views of the pair for costRow() (valid until the next prepare) and the reversed
-  /// right rows; the census part when census_weight > 0.
-  void prepare(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right) {
-    detail::ThreadTeam* none = nullptr;
-    prepareImpl(left, right, none, 1);
-  }
-  void prepare(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
-               detail::ThreadTeam& team, int threads) {
-    detail::ThreadTeam* t = &team;
-    prepareImpl(left, right, t, threads);
-  }
-
-  /// The concept's costRow, with the kernels of isa().
-  void costRow(int y, const CostRowLayout& layout, cost_type* out) const {
-    detail::dispatchCostRow(*this, census_.isa(), y, layout, out);
-  }
+  // prepare() (both forms: keeps views of the pair for costRow(), valid until the next
+  // prepare, the reversed right rows and the census part when census_weight > 0) and
+  // costRow() with the kernels of isa(): CostPolicy.
   /// Instruction set of costRow() (the table look-up has an AVX-512 version; the census part
   /// has all); setIsa throws InvalidArgument when it is not usable here.
   Isa isa() const noexcept { return census_.isa(); }
@@ -246,6 +234,7 @@ class MutualInformationCost {
     return p.census;
   }
 
+  friend class CostPolicy<MutualInformationCost>;
   void prepareImpl(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
                    detail::ThreadTeam* team, int threads) {
     requireStereoPair(left, right, "MutualInformationCost::prepare");

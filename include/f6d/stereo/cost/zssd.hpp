@@ -46,6 +46,7 @@
 #include "f6d/core/simd.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/stereo/cost/concept.hpp"
+#include "f6d/stereo/cost/policy_base.hpp"
 #include "f6d/stereo/detail/zssd_kernels.hpp"
 
 namespace f6d::stereo {
@@ -100,7 +101,7 @@ struct ZssdCostParams {
 };
 
 /// @brief ZSSD as a policy of the matching-cost concept (see the file comment for the cost).
-class ZssdCost {
+class ZssdCost : public CostPolicy<ZssdCost> {
  public:
   using cost_type = std::uint16_t;
   static constexpr const char* kName = "zssd";
@@ -128,9 +129,20 @@ class ZssdCost {
   }
   int maxCost() const noexcept { return kMaxCost; }
 
-  /// Copies both images with replicated borders and computes their window sums. Throws
-  /// InvalidArgument for empty or differently sized images.
-  void prepare(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right) {
+  // prepare() (both forms: copies both images with replicated borders and computes their
+  // window sums over f6d::numThreads() threads; InvalidArgument for empty or differently sized
+  // images) and costRow() with the kernels of isa(): CostPolicy.
+
+  /// costRow() with an explicit instruction set (Scalar: the plain scalar code; tests compare
+  /// them bit for bit). Precondition: isaUsable(I).
+  template <Isa I>
+  void costRowIsa(int y, const CostRowLayout& layout, cost_type* out) const;
+
+ private:
+  friend class CostPolicy<ZssdCost>;
+  void prepareImpl(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
+                   detail::ThreadTeam* /*team: the window sums use f6d::parallelFor*/,
+                   int /*threads*/) {
     requireStereoPair(left, right, "ZssdCost::prepare");
     width_ = left.width();
     height_ = left.height();
@@ -166,16 +178,7 @@ class ZssdCost {
         1, threads);
   }
 
-  /// Cost row of row y in `layout` (the concept's costRow), with the kernels of isa().
-  void costRow(int y, const CostRowLayout& layout, cost_type* out) const {
-    detail::zssdWithIsa(isa_, [&](auto tag) { costRowIsa<decltype(tag)::value>(y, layout, out); });
-  }
-
-  /// costRow() with an explicit instruction set (Scalar: the plain scalar code; tests compare
-  /// them bit for bit). Precondition: isaUsable(I).
-  template <Isa I>
-  void costRowIsa(int y, const CostRowLayout& layout, cost_type* out) const;
-
+ public:
   /// @brief Exact C = N * ZSSD of left (x, y) and right (x - d, y) on the replicated-border
   /// images of the last prepare() (for tests). Precondition: inside the padded images.
   std::int64_t exactCost(int x, int y, int d) const {
