@@ -69,14 +69,18 @@ Image<T> randomImage(int w, int h, unsigned seed, float lo = -1.f, float hi = 1.
   return img;
 }
 
-/// Same size and bit-identical pixels (row padding ignored).
+/// Same size and bit-identical pixels (row padding ignored; NaN bit patterns compared too).
 template <class T>
-bool sameImage(const Image<T>& a, const Image<T>& b) {
+bool sameImage(ImageView<const T> a, ImageView<const T> b) {
   if (a.size() != b.size()) return false;
   for (int y = 0; y < a.height(); ++y)
     if (std::memcmp(a.row(y), b.row(y), sizeof(T) * static_cast<std::size_t>(a.width())) != 0)
       return false;
   return true;
+}
+template <class T>
+bool sameImage(const Image<T>& a, const Image<T>& b) {
+  return sameImage(ImageView<const T>(a.view()), ImageView<const T>(b.view()));
 }
 
 /// Position uv in the rectified image of `side` whose table entry of a RectificationMap (the

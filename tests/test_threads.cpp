@@ -42,23 +42,7 @@ struct ThreadGuard {
   ~ThreadGuard() { f6d::setNumThreads(saved); }
 };
 
-/// Byte-wise equality of two images of the same element type (NaN bit patterns included).
-template <class T>
-bool sameImage(const Image<T>& a, const Image<T>& b) {
-  if (a.size() != b.size()) return false;
-  for (int y = 0; y < a.height(); ++y)
-    if (std::memcmp(a.row(y), b.row(y), sizeof(T) * static_cast<std::size_t>(a.width())) != 0)
-      return false;
-  return true;
-}
-template <class T>
-bool sameImage(f6d::ImageView<const T> a, f6d::ImageView<const T> b) {
-  if (a.size() != b.size()) return false;
-  for (int y = 0; y < a.height(); ++y)
-    if (std::memcmp(a.row(y), b.row(y), sizeof(T) * static_cast<std::size_t>(a.width())) != 0)
-      return false;
-  return true;
-}
+using f6d::test::sameImage;
 
 bool sameBits(float a, float b) {
   return std::memcmp(&a, &b, sizeof a) == 0;
