@@ -12,6 +12,8 @@
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scene.hpp"
 #include "f6d/sim/scenes.hpp"
+#include "f6d/sim/sequence.hpp"
 #include "f6d/sim/texture.hpp"
 
+#include "f6d/eval/sixd_eval.hpp"
 #include "f6d/eval/synthetic_eval.hpp"

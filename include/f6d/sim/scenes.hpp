@@ -4,7 +4,7 @@
 /// a car crossing from the right at 50 km/h hidden by a wall until about 26 m, two
 /// pedestrians, parked cars, buildings, lane marks), (b) the lab scene of Table 1 (targets at
 /// 5 to 12 m), (c) a chessboard calibration sequence covering the whole fisheye image.
-/// Plus the building blocks they use (addCar, addPedestrian, addBuilding, ...).
+/// Plus the building blocks they use (addCar, addPedestrian, addCyclist, addBuilding, ...).
 ///
 /// All scenes use the world frame of scene.hpp; the intersection scene's world frame is the
 /// ego vehicle's frame at t = 0 (x left, y up, z forward, origin on the road below the left
@@ -107,6 +107,54 @@ inline ObjectId addPedestrian(Scene& scene, const std::string& name, const Isome
   return id;
 }
 
+/// @brief Adds a cyclist: a bicycle (two wheels, frame, fork, handlebar; 1.8 m long, 0.6 m
+/// wide at the handlebar) and its rider (legs, torso leaning forward, arms on the handlebar,
+/// head; 1.8 m high in all), standing on the ground at T_world_cyclist0 (origin on the ground
+/// below the centre of the bicycle, z = riding direction, y up), moving with world velocity
+/// `velocity`. `clothes_albedo` is the rider's jacket; the frame has a fixed bright paint.
+inline ObjectId addCyclist(Scene& scene, const std::string& name,
+                           const Isometry3d& T_world_cyclist0, const Vector3d& velocity,
+                           float clothes_albedo, std::uint32_t seed,
+                           ObjectClass cls = ObjectClass::kVehicle) {
+  const std::uint16_t paint =
+      scene.addTexture(Texture::noise(0.7f, 0.04f, 0.3f, seed * 19u + 1u, 5));
+  const std::uint16_t tyre =
+      scene.addTexture(Texture::noise(0.08f, 0.03f, 0.15f, seed * 19u + 2u, 5));
+  const std::uint16_t jacket =
+      scene.addTexture(Texture::noise(clothes_albedo, 0.08f, 0.2f, seed * 19u + 3u, 6));
+  const std::uint16_t trousers =
+      scene.addTexture(Texture::noise(0.5f * clothes_albedo, 0.05f, 0.25f, seed * 19u + 4u, 6));
+  const std::uint16_t skin =
+      scene.addTexture(Texture::noise(0.6f, 0.03f, 0.1f, seed * 19u + 5u, 4));
+  const std::uint16_t helmet =
+      scene.addTexture(Texture::noise(0.85f, 0.05f, 0.1f, seed * 19u + 6u, 4));
+  RigidMotion m;
+  m.T_world_object0 = T_world_cyclist0;
+  m.velocity = velocity;
+  const ObjectId id = scene.addObject(name, m, cls);
+  // Pose at p pitched by `a` about the object's x axis (positive: the top leans forward).
+  auto pitched = [](const Vector3d& p, double a) {
+    Isometry3d T = poseAt(p);
+    T.linear() = Eigen::AngleAxisd(a, Vector3d::UnitX()).toRotationMatrix();
+    return T;
+  };
+  // Wheels (radius 0.34 m, wheelbase 1.1 m), frame, fork, handlebar, saddle.
+  scene.addBox(id, poseAt({0.0, 0.34, 0.55}), {0.05, 0.68, 0.68}, tyre, tyre, seed);
+  scene.addBox(id, poseAt({0.0, 0.34, -0.55}), {0.05, 0.68, 0.68}, tyre, tyre, seed + 1);
+  scene.addBox(id, poseAt({0.0, 0.55, -0.02}), {0.06, 0.32, 0.86}, paint, paint, seed + 2);
+  scene.addBox(id, pitched({0.0, 0.72, 0.5}, -0.3), {0.05, 0.6, 0.05}, paint, paint, seed + 3);
+  scene.addBox(id, poseAt({0.0, 1.03, 0.42}), {0.6, 0.04, 0.05}, tyre, tyre, seed + 4);
+  scene.addBox(id, poseAt({0.0, 0.88, -0.3}), {0.12, 0.06, 0.24}, tyre, tyre, seed + 5);
+  // Rider: legs, torso leaning forward by 25 degrees, arms to the handlebar, head with helmet.
+  scene.addBox(id, poseAt({0.12, 0.62, -0.12}), {0.14, 0.56, 0.16}, trousers, trousers, seed + 6);
+  scene.addBox(id, poseAt({-0.12, 0.62, -0.12}), {0.14, 0.56, 0.16}, trousers, trousers, seed + 7);
+  scene.addBox(id, pitched({0.0, 1.22, -0.12}, 0.45), {0.4, 0.6, 0.26}, jacket, jacket, seed + 8);
+  scene.addBox(id, pitched({0.2, 1.2, 0.2}, 0.9), {0.09, 0.08, 0.5}, jacket, jacket, seed + 9);
+  scene.addBox(id, pitched({-0.2, 1.2, 0.2}, 0.9), {0.09, 0.08, 0.5}, jacket, jacket, seed + 10);
+  scene.addBox(id, poseAt({0.0, 1.68, 0.14}), {0.2, 0.24, 0.24}, skin, helmet, seed + 11);
+  return id;
+}
+
 /// @brief Adds a static building: a box of `size` (x, y, z extents) whose base centre is at
 /// `base` (on the ground), with a window facade and a flat roof.
 inline ObjectId addBuilding(Scene& scene, const std::string& name, const Vector3d& base,
@@ -168,7 +216,9 @@ inline ObjectId addPole(Scene& scene, const std::string& name, const Vector3d& b
 // (a) The intersection of the paper's Fig. 13
 // ----------------------------------------------------------------------------------------------
 
-/// Options of intersectionScene().
+/// @brief Options of intersectionScene(). The defaults give the scene of the paper's Fig. 13;
+/// the fields after `seed` add variants (static world, turning ego vehicle, a cyclist,
+/// pedestrians crossing the ego road as in Fig. 15) and leave the default scene unchanged.
 struct IntersectionOptions {
   double ego_speed = 9.0;              ///< m/s at t = 0 (32 km/h)
   double ego_deceleration = 4.5;       ///< m/s^2 once braking (0: constant speed)
@@ -176,6 +226,54 @@ struct IntersectionOptions {
   double crossing_speed = 50.0 / 3.6;  ///< m/s, from the right, right of way
   double visible_time = 1.0;           ///< s: crossing car centre at 22 m lateral, 15 m ahead
   std::uint32_t seed = 1;
+  /// false: the static variant: every object stands still where it is at t = 0 (the crossing
+  /// car on the cross road 36 m to the right, the pedestrians on the pavement, the cyclist on
+  /// the pavement or, across, on the cross road 5 m to the left); only the ego vehicle moves.
+  bool moving_objects = true;
+  /// rad/s, |w| <= 1: the ego vehicle turns from t = 0 on (positive: left), on a circle of
+  /// radius v / w. With ego_deceleration = 0 and the default speed, 0.36 rad/s turns left
+  /// into the cross road's far lane (a quarter circle of 25 m radius, 4.4 s) and stays clear of
+  /// every object for 6 s (0.15 rad/s reaches the pedestrian on the zebra crossing after 2.9 s).
+  double ego_yaw_rate = 0.0;
+  bool cyclist = false;  ///< add a cyclist (IntersectionScene::cyclist)
+  /// The cyclist's route: false: along the ego road in the ego direction, 1.1 m right of the
+  /// ego lane's centre, 15 m ahead at t = 0 (the braking ego vehicle stays behind it); true:
+  /// across, on the cross road's near lane from left to right, passing the ego lane's centre
+  /// at visible_time.
+  bool cyclist_across = false;
+  double cyclist_speed = 5.0;  ///< m/s (18 km/h)
+  /// Add two pedestrians crossing the ego road from right to left (Fig. 15): the first is on
+  /// the ego vehicle's centre line crossing_distance ahead of it at crossing_time, the second
+  /// 3 m further ahead and 1.5 m further right (on the centre line 1 s later for 1.5 m/s).
+  bool crossing_pedestrians = false;
+  double crossing_pedestrian_speed = 1.5;  ///< m/s
+  double crossing_time = 2.0;              ///< s
+  double crossing_distance = 11.0;         ///< m ahead of the ego vehicle at crossing_time
+
+  /// Throws InvalidArgument naming the first bad field.
+  void validate() const {
+    require(ego_speed >= 0.0 && ego_deceleration >= 0.0 && crossing_speed > 0.0,
+            "sim::intersectionScene: speeds must be >= 0 (crossing speed > 0) and the "
+            "deceleration >= 0");
+    require(std::isfinite(ego_speed) && std::isfinite(ego_deceleration) &&
+                std::isfinite(brake_time) && std::isfinite(crossing_speed) &&
+                std::isfinite(visible_time),
+            "sim::IntersectionOptions: ego_speed, ego_deceleration, brake_time, crossing_speed "
+            "and visible_time must be finite");
+    require(std::isfinite(ego_yaw_rate) && std::abs(ego_yaw_rate) <= 1.0,
+            "sim::IntersectionOptions: ego_yaw_rate must be finite with |ego_yaw_rate| <= 1 "
+            "rad/s, got ",
+            ego_yaw_rate);
+    require(std::isfinite(cyclist_speed) && cyclist_speed > 0.0,
+            "sim::IntersectionOptions: cyclist_speed must be > 0, got ", cyclist_speed);
+    require(std::isfinite(crossing_pedestrian_speed) && crossing_pedestrian_speed > 0.0,
+            "sim::IntersectionOptions: crossing_pedestrian_speed must be > 0, got ",
+            crossing_pedestrian_speed);
+    require(std::isfinite(crossing_time),
+            "sim::IntersectionOptions: crossing_time must be finite, got ", crossing_time);
+    require(std::isfinite(crossing_distance) && crossing_distance > 0.0,
+            "sim::IntersectionOptions: crossing_distance must be > 0, got ", crossing_distance);
+  }
 };
 
 /// The intersection scene and the ids and geometry a test or demo needs.
@@ -185,9 +283,11 @@ struct IntersectionScene {
   ObjectId wall = 0;
   std::vector<ObjectId> pedestrians;
   std::vector<ObjectId> parked_cars;
-  double cross_road_z = 0.0;     ///< world z of the cross road's centre line
-  double crossing_lane_z = 0.0;  ///< world z of the crossing car's path
-  Vector3d wall_corner;          ///< the occluding corner (world, on the ground)
+  ObjectId cyclist = 0;                        ///< with IntersectionOptions::cyclist, else 0
+  std::vector<ObjectId> crossing_pedestrians;  ///< with crossing_pedestrians, else empty
+  double cross_road_z = 0.0;                   ///< world z of the cross road's centre line
+  double crossing_lane_z = 0.0;                ///< world z of the crossing car's path
+  Vector3d wall_corner;                        ///< the occluding corner (world, on the ground)
 };
 
 /// @brief The intersection of the paper's Fig. 13 (Section 7.2).
@@ -202,10 +302,12 @@ struct IntersectionScene {
 /// its corner on the line of sight from the left camera to that position, hides the car before.
 /// The ego car brakes from brake_time on with ego_deceleration and stops before the crossing
 /// (2 s after the detection it has almost stopped, as in Fig. 14).
+/// Variants (IntersectionOptions after `seed`): a static world (moving_objects = false), a
+/// turning ego vehicle (ego_yaw_rate), a cyclist along or across, two pedestrians crossing the
+/// ego road at 1.5 m/s (Fig. 15). Their objects come after all the others, so the ids of the
+/// default scene's objects do not change.
 inline IntersectionScene intersectionScene(const IntersectionOptions& o = {}) {
-  require(o.ego_speed >= 0.0 && o.ego_deceleration >= 0.0 && o.crossing_speed > 0.0,
-          "sim::intersectionScene: speeds must be >= 0 (crossing speed > 0) and the "
-          "deceleration >= 0");
+  o.validate();
   IntersectionScene out;
   Scene& s = out.scene;
   const std::uint32_t seed = o.seed;
@@ -213,6 +315,9 @@ inline IntersectionScene intersectionScene(const IntersectionOptions& o = {}) {
   s.ego.speed = o.ego_speed;
   s.ego.acceleration = -o.ego_deceleration;
   s.ego.accel_start = o.brake_time;
+  s.ego.yaw_rate = o.ego_yaw_rate;
+  // In the static variant every object keeps its pose at t = 0 and stands still.
+  const double motion_scale = o.moving_objects ? 1.0 : 0.0;
   const double zv = s.ego.distanceAt(o.visible_time);
   const double zc = zv + 13.25;
   out.cross_road_z = zc;
@@ -242,7 +347,7 @@ inline IntersectionScene intersectionScene(const IntersectionOptions& o = {}) {
   const double vx = o.crossing_speed;
   const double x0 = -22.0 - vx * o.visible_time;
   out.crossing_car = addCar(s, "crossing car", poseYaw({x0, 0.0, zc + 1.75}, 0.5 * kPi),
-                            Vector3d(vx, 0.0, 0.0), 0.0, 0.62f, seed * 1000u + 1u);
+                            motion_scale * Vector3d(vx, 0.0, 0.0), 0.0, 0.62f, seed * 1000u + 1u);
 
   // The occluding wall: its corner on the line of sight from the left camera (x = 0, z = zv)
   // to the car's centre at visible_time: x = -5.0 (behind the right sidewalk).
@@ -257,10 +362,11 @@ inline IntersectionScene intersectionScene(const IntersectionOptions& o = {}) {
   // Pedestrians: one on the left sidewalk walking towards the crossing, one on the zebra
   // crossing beyond the junction walking from left to right.
   out.pedestrians.push_back(addPedestrian(s, "pedestrian 1", poseYaw({8.6, 0.0, zv + 0.5}, 0.0),
-                                          Vector3d(0.0, 0.0, 1.4), 0.7f, seed * 1000u + 10u));
-  out.pedestrians.push_back(addPedestrian(s, "pedestrian 2",
-                                          poseYaw({6.2, 0.0, zc + 5.5}, -0.5 * kPi),
-                                          Vector3d(-1.3, 0.0, 0.0), 0.35f, seed * 1000u + 20u));
+                                          motion_scale * Vector3d(0.0, 0.0, 1.4), 0.7f,
+                                          seed * 1000u + 10u));
+  out.pedestrians.push_back(
+      addPedestrian(s, "pedestrian 2", poseYaw({6.2, 0.0, zc + 5.5}, -0.5 * kPi),
+                    motion_scale * Vector3d(-1.3, 0.0, 0.0), 0.35f, seed * 1000u + 20u));
 
   // Parked cars on the left parking lane (facing -z) and one beyond the junction.
   const double parked_z[4] = {-4.0, 3.5, zc - 11.5, zc + 12.0};
@@ -297,6 +403,40 @@ inline IntersectionScene intersectionScene(const IntersectionOptions& o = {}) {
   addPole(s, "lamp 1", {8.0, 0.0, zc - 6.0}, 5.5, false, seed * 10u + 4u);
   addPole(s, "sign", {-2.6, 0.0, zc - 5.0}, 2.6, true, seed * 10u + 5u);
   addPole(s, "lamp 2", {-2.8, 0.0, zc + 9.0}, 5.5, false, seed * 10u + 6u);
+
+  // Variants: objects added after all others, so the ids above do not depend on the options.
+  if (o.cyclist) {
+    const double v = o.cyclist_speed;
+    if (o.cyclist_across) {
+      // Near lane of the cross road, riding in -x, at x = 0 at visible_time.
+      const Vector3d at0(v * o.visible_time, 0.0, zc - 1.75);
+      out.cyclist = addCyclist(s, "cyclist", poseYaw(at0, -0.5 * kPi),
+                               motion_scale * Vector3d(-v, 0.0, 0.0), 0.55f, seed * 1000u + 60u);
+    } else {
+      // Along the ego road, 1.1 m right of the ego lane's centre (on the pavement when static).
+      const Vector3d at0(o.moving_objects ? -1.1 : -3.5, 0.0, 15.0);
+      out.cyclist = addCyclist(s, "cyclist", poseYaw(at0, 0.0),
+                               motion_scale * Vector3d(0.0, 0.0, v), 0.55f, seed * 1000u + 60u);
+    }
+  }
+  if (o.crossing_pedestrians) {
+    // Positions at crossing_time in the ego vehicle's frame at that time, walking towards its
+    // +x (from the right to the left).
+    const Isometry3d T_wv = s.ego.pose(o.crossing_time);
+    const Vector3d dir = T_wv.linear() * Vector3d::UnitX();
+    const double yaw = std::atan2(dir.x(), dir.z());
+    const Vector3d vel = o.crossing_pedestrian_speed * dir;
+    const Vector3d at_tc[2] = {Vector3d(0.0, 0.0, o.crossing_distance),
+                               Vector3d(-1.5, 0.0, o.crossing_distance + 3.0)};
+    const float albedo[2] = {0.45f, 0.8f};
+    for (int k = 0; k < 2; ++k) {
+      Vector3d p0 = T_wv * at_tc[k] - o.crossing_time * vel;
+      p0.y() = 0.0;
+      out.crossing_pedestrians.push_back(addPedestrian(
+          s, "crossing pedestrian " + std::to_string(k + 1), poseYaw(p0, yaw), motion_scale * vel,
+          albedo[k], seed * 1000u + 70u + 10u * static_cast<std::uint32_t>(k)));
+    }
+  }
   return out;
 }
 
