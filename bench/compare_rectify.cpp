@@ -268,8 +268,8 @@ int main(int argc, char** argv) {
   std::printf("f6d-compare-rectify: f6d::remap vs cv::remap (CV_16SC2 + CV_16UC1, INTER_LINEAR)\n");
   std::printf("compiler flags: %s\n", F6D_BENCH_COMPILER_FLAGS);
   std::printf("OpenCV %s; f6d kernels usable:", CV_VERSION);
-  for (auto k : f6d::availableRemapKernels()) std::printf(" %s", f6d::remapKernelName(k));
-  std::printf(" (auto = %s)\n", f6d::remapKernelName(f6d::bestRemapKernel()));
+  for (f6d::Isa k : f6d::usableIsas()) std::printf(" %s", f6d::isaName(k));
+  std::printf(" (auto = %s)\n", f6d::isaName(f6d::bestIsa()));
   std::printf("f6d Isa in use: %s (chosen at run time: f6d::bestIsa(), F6D_ISA overrides)\n",
               f6d::isaName(f6d::bestIsa()));
   std::printf("load average before: %s (2 cores shared with other jobs)\n", load_before.c_str());
@@ -337,8 +337,8 @@ int main(int argc, char** argv) {
       cv::remap(wrap(src[s]), cv_out[s], cv_map1[s], cv_map2[s], cv::INTER_LINEAR,
                 cv::BORDER_CONSTANT, cv::Scalar(0));
   };
-  const std::vector<f6d::RemapKernel> kernels = f6d::availableRemapKernels();
-  const auto runF6d = [&](f6d::RemapKernel k) { m.remap(src[0], src[1], ours[0], ours[1], 0, k); };
+  const std::vector<f6d::Isa> kernels = f6d::usableIsas();
+  const auto runF6d = [&](f6d::Isa k) { m.remap(src[0], src[1], ours[0], ours[1], 0, k); };
 
   // Wall time (median and minimum) and process CPU time (all threads, median) per call.
   struct Timing {
@@ -389,10 +389,10 @@ int main(int argc, char** argv) {
       "median [min] / process CPU median, ms:\n",
       m.size().width, m.size().height, rig.image_size.width, rig.image_size.height, repeats);
   std::printf("  %-8s %-11s %-24s", "threads", "cv threads", "cv::remap");
-  for (auto k : kernels) std::printf(" %-24s", f6d::remapKernelName(k));
+  for (auto k : kernels) std::printf(" %-24s", f6d::isaName(k));
   std::printf(" ratio cv/f6d(auto)\n");
   const std::size_t best = static_cast<std::size_t>(
-      std::find(kernels.begin(), kernels.end(), f6d::remapKernelOf(m.isa())) - kernels.begin());
+      std::find(kernels.begin(), kernels.end(), m.isa()) - kernels.begin());
   const auto cell = [](const Timing& t) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "%.3f [%.3f] / %.3f", t.median, t.min, t.cpu);
@@ -406,15 +406,14 @@ int main(int argc, char** argv) {
   for (const Row& r : rows) {
     std::printf("  ratios cv/f6d at %d thread(s), wall median (min; CPU):", r.threads);
     for (std::size_t k = 0; k < kernels.size(); ++k)
-      std::printf(" %s %.2f (%.2f; %.2f)", f6d::remapKernelName(kernels[k]),
-                  r.cv.median / r.f6d[k].median, r.cv.min / r.f6d[k].min,
-                  r.cv.cpu / std::max(1e-9, r.f6d[k].cpu));
+      std::printf(" %s %.2f (%.2f; %.2f)", f6d::isaName(kernels[k]), r.cv.median / r.f6d[k].median,
+                  r.cv.min / r.f6d[k].min, r.cv.cpu / std::max(1e-9, r.f6d[k].cpu));
     std::printf("\n");
   }
 
   // Output agreement (auto kernel, last run), over pixels valid in the table.
   runCv();
-  runF6d(f6d::RemapKernel::kAuto);
+  runF6d(m.isa());
   Diff d_lib, d_ours, d_cv;
   for (int s = 0; s < 2; ++s) {
     const auto mask = m.validMask(static_cast<f6d::StereoSide>(s));
@@ -462,8 +461,8 @@ int main(int argc, char** argv) {
       std::printf(",\"t%d\":{\"cv_threads\":%d,\"cv_ms\":%.4f,\"cv_min_ms\":%.4f", r.threads,
                   r.cv_threads, r.cv.median, r.cv.min);
       for (std::size_t k = 0; k < kernels.size(); ++k)
-        std::printf(",\"%s_ms\":%.4f,\"%s_min_ms\":%.4f", f6d::remapKernelName(kernels[k]),
-                    r.f6d[k].median, f6d::remapKernelName(kernels[k]), r.f6d[k].min);
+        std::printf(",\"%s_ms\":%.4f,\"%s_min_ms\":%.4f", f6d::isaName(kernels[k]), r.f6d[k].median,
+                    f6d::isaName(kernels[k]), r.f6d[k].min);
       std::printf(",\"ratio_auto\":%.3f}", r.cv.median / r.f6d[best].median);
     }
     std::printf(",\"max_diff_vs_cv\":%.0f,\"max_err_vs_float\":%.3f,\"cv_max_err_vs_float\":%.3f",

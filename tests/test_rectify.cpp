@@ -490,15 +490,15 @@ TEST_CASE("remapping a pair equals remapping each image, for every kernel") {
       r(x, y) = static_cast<std::uint8_t>(rng());
     }
   f6d::Image<std::uint8_t> rl(m.size()), rr(m.size()), pl(m.size()), pr(m.size());
-  m.remap(StereoSide::kLeft, l, rl, 0, f6d::RemapKernel::kScalar);
-  m.remap(StereoSide::kRight, r, rr, 0, f6d::RemapKernel::kScalar);
-  for (auto k : f6d::availableRemapKernels()) {
+  m.remap(StereoSide::kLeft, l, rl, 0, f6d::Isa::Scalar);
+  m.remap(StereoSide::kRight, r, rr, 0, f6d::Isa::Scalar);
+  for (f6d::Isa k : f6d::usableIsas()) {
     m.remap(l, r, pl, pr, 0, k);
     long diff = 0;
     for (int y = 0; y < m.size().height; ++y)
       for (int x = 0; x < m.size().width; ++x)
         diff += (pl(x, y) != rl(x, y)) + (pr(x, y) != rr(x, y));
-    INFO("kernel " << f6d::remapKernelName(k));
+    INFO("kernel " << f6d::isaName(k));
     CHECK(diff == 0);
   }
 }

@@ -22,7 +22,6 @@ namespace {
 
 using f6d::Image;
 using f6d::Isa;
-using f6d::RemapKernel;
 using f6d::RemapTable;
 using f6d::Size;
 
@@ -239,7 +238,6 @@ TEST_CASE("the remap instruction sets are chosen at run time for the CPU") {
   for (Isa i : f6d::kAllIsas) {
     const bool listed = std::find(isas.begin(), isas.end(), i) != isas.end();
     CHECK(listed == f6d::isaUsable(i));
-    CHECK(f6d::remapKernelAvailable(f6d::remapKernelOf(i)) == f6d::isaUsable(i));
   }
 #if F6D_X86_64 && (defined(__GNUC__) || defined(__clang__))
   // Every kernel is compiled in, whatever -march says; the CPU decides which ones run.
@@ -251,10 +249,6 @@ TEST_CASE("the remap instruction sets are chosen at run time for the CPU") {
   CHECK(f6d::isaUsable(Isa::Avx512) == f6d::cpuSupportsIsa(Isa::Avx512));
 #endif
   CHECK(f6d::isaUsable(f6d::bestIsa()));
-  CHECK(f6d::bestRemapKernel() == f6d::remapKernelOf(f6d::bestIsa()));
-  const auto kernels = f6d::availableRemapKernels();
-  REQUIRE(kernels.size() == isas.size());
-  for (std::size_t k = 0; k < isas.size(); ++k) CHECK(f6d::remapKernelIsa(kernels[k]) == isas[k]);
   // A table uses bestIsa() unless told otherwise.
   RemapTable t(Size{4, 4}, Size{8, 8});
   CHECK(t.isa() == f6d::bestIsa());
@@ -289,13 +283,10 @@ TEST_CASE("every usable remap Isa is bit-exact with the scalar reference") {
         f6d::remap(t, src, out, fill, i);
         for (int y = 0; y < 5; ++y)
           for (int x = 0; x < w; ++x) REQUIRE(out(x, y) == ref(x, y));
-        // the same through the table's setting and the kernel name
+        // the same through the table's setting
         t.setIsa(i);
         out.fill(0xa5);
         f6d::remap(t, src, out, fill);
-        CHECK(countDiffering(out, ref) == 0);
-        out.fill(0xa5);
-        f6d::remap(t, src, out, fill, f6d::remapKernelOf(i));
         CHECK(countDiffering(out, ref) == 0);
         ++cases;
       }
@@ -417,7 +408,6 @@ TEST_CASE("remap rejects mismatched images, overlap and unknown or unusable inst
     if (f6d::isaUsable(i)) continue;
     INFO("isa " << f6d::isaName(i));
     CHECK_THROWS_AS(f6d::remap(t, src, dst, 0, i), f6d::InvalidArgument);
-    CHECK_THROWS_AS(f6d::remap(t, src, dst, 0, f6d::remapKernelOf(i)), f6d::InvalidArgument);
     CHECK_THROWS_AS(t.setIsa(i), f6d::InvalidArgument);
     CHECK_THROWS_AS(RemapTable(Size{4, 4}, Size{8, 8}, i), f6d::InvalidArgument);
   }

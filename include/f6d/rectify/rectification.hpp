@@ -306,10 +306,10 @@ class RectificationMap {
     checkImages(s, src, dst);
     f6d::remap(table(s), src, dst, fill, isa);
   }
-  /// Rectifies one image with the map's instruction set (kAuto) or the named kernel.
+  /// Rectifies one image with the map's instruction set (isa()).
   void remap(StereoSide s, ImageView<const std::uint8_t> src, ImageView<std::uint8_t> dst,
-             std::uint8_t fill = 0, RemapKernel kernel = RemapKernel::kAuto) const {
-    remap(s, src, dst, fill, remapKernelIsa(kernel, isa()));
+             std::uint8_t fill = 0) const {
+    remap(s, src, dst, fill, isa());
   }
   /// @brief Rectifies a pair in one parallel pass (both images' rows share the threads) with
   /// the kernel of `isa`.
@@ -330,11 +330,11 @@ class RectificationMap {
       jr.rows(std::max(y0, h) - h, y1 - h);
     });
   }
-  /// Rectifies a pair with the map's instruction set (kAuto) or the named kernel.
+  /// Rectifies a pair with the map's instruction set (isa()).
   void remap(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right,
              ImageView<std::uint8_t> left_out, ImageView<std::uint8_t> right_out,
-             std::uint8_t fill = 0, RemapKernel kernel = RemapKernel::kAuto) const {
-    remap(left, right, left_out, right_out, fill, remapKernelIsa(kernel, isa()));
+             std::uint8_t fill = 0) const {
+    remap(left, right, left_out, right_out, fill, isa());
   }
 
  private:

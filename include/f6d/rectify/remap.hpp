@@ -26,8 +26,7 @@
 /// bit-identical output. A RemapTable carries the instruction set remap() uses with it:
 /// f6d::bestIsa() (the widest the CPU has, or F6D_ISA) unless set with setIsa() or a
 /// constructor argument; remap() also takes an explicit Isa. Sources with a stride above
-/// 32767 elements always use the scalar kernel. (RemapKernel is the older spelling of the
-/// same choice, kept for callers that name a kernel.)
+/// 32767 elements always use the scalar kernel.
 ///
 /// Threading: a RemapTable is immutable after it is built and may be shared. remap() splits
 /// the output into blocks of kRowBlock rows over f6d::numThreads() threads (fewer only when
@@ -47,82 +46,6 @@
 #include "f6d/rectify/detail/remap_kernels.hpp"
 
 namespace f6d {
-
-/// The kernels of remap() by name; kAuto is the table's instruction set (RemapTable::isa()).
-/// Equivalent to passing the Isa of the same name.
-enum class RemapKernel {
-  kAuto,    ///< the table's instruction set (RemapTable::isa(), by default f6d::bestIsa())
-  kScalar,  ///< portable reference
-  kSse2,    ///< SSE2 (scalar gather of byte pairs, vector arithmetic)
-  kAvx2,    ///< AVX2 hardware gathers, pmaddubsw / pmaddwd
-  kAvx512,  ///< AVX-512BW hardware gathers, 16 pixels per vector
-};
-
-/// Name of a kernel ("scalar", "sse2", "avx2", "avx512", "auto").
-inline const char* remapKernelName(RemapKernel k) {
-  switch (k) {
-    case RemapKernel::kAuto:
-      return "auto";
-    case RemapKernel::kScalar:
-      return "scalar";
-    case RemapKernel::kSse2:
-      return "sse2";
-    case RemapKernel::kAvx2:
-      return "avx2";
-    case RemapKernel::kAvx512:
-      return "avx512";
-  }
-  return "unknown";
-}
-
-/// The instruction set of kernel k; kAuto gives `auto_isa`.
-inline Isa remapKernelIsa(RemapKernel k, Isa auto_isa = bestIsa()) {
-  switch (k) {
-    case RemapKernel::kAuto:
-      return auto_isa;
-    case RemapKernel::kScalar:
-      return Isa::Scalar;
-    case RemapKernel::kSse2:
-      return Isa::Sse2;
-    case RemapKernel::kAvx2:
-      return Isa::Avx2;
-    case RemapKernel::kAvx512:
-      return Isa::Avx512;
-  }
-  return Isa::Scalar;
-}
-
-/// The kernel of an instruction set.
-inline RemapKernel remapKernelOf(Isa isa) {
-  switch (isa) {
-    case Isa::Scalar:
-      return RemapKernel::kScalar;
-    case Isa::Sse2:
-      return RemapKernel::kSse2;
-    case Isa::Avx2:
-      return RemapKernel::kAvx2;
-    case Isa::Avx512:
-      return RemapKernel::kAvx512;
-  }
-  return RemapKernel::kScalar;
-}
-
-/// True when kernel k can run here: compiled in and supported by the CPU (isaUsable).
-inline bool remapKernelAvailable(RemapKernel k) {
-  return k == RemapKernel::kAuto || isaUsable(remapKernelIsa(k, Isa::Scalar));
-}
-
-/// The kernel of f6d::bestIsa(), what kAuto selects for a table with the default setting.
-inline RemapKernel bestRemapKernel() {
-  return remapKernelOf(bestIsa());
-}
-
-/// Every kernel that can run here, scalar first (usableIsas(); for tests and benchmarks).
-inline std::vector<RemapKernel> availableRemapKernels() {
-  std::vector<RemapKernel> ks;
-  for (Isa i : usableIsas()) ks.push_back(remapKernelOf(i));
-  return ks;
-}
 
 /// @brief Fixed-point bilinear lookup table from an output image to a source image.
 ///
@@ -335,12 +258,6 @@ inline Job prepare(const RemapTable& table, ImageView<const std::uint8_t> src,
   return j;
 }
 
-/// prepare() with a kernel name (kAuto: the table's instruction set).
-inline Job prepare(const RemapTable& table, ImageView<const std::uint8_t> src,
-                   ImageView<std::uint8_t> dst, std::uint8_t fill, RemapKernel kernel) {
-  return prepare(table, src, dst, fill, remapKernelIsa(kernel, table.isa()));
-}
-
 }  // namespace detail::remap
 
 /// @brief dst(x, y) = bilinear sample of src at the table's position for (x, y), or `fill`
@@ -358,11 +275,10 @@ inline void remap(const RemapTable& table, ImageView<const std::uint8_t> src,
   detail::remap::forRowBlocks(dst.height(), dst.width(), [&](int y0, int y1) { job.rows(y0, y1); });
 }
 
-/// remap() with the table's instruction set (kAuto) or the named kernel.
+/// remap() with the table's instruction set (RemapTable::isa()).
 inline void remap(const RemapTable& table, ImageView<const std::uint8_t> src,
-                  ImageView<std::uint8_t> dst, std::uint8_t fill = 0,
-                  RemapKernel kernel = RemapKernel::kAuto) {
-  remap(table, src, dst, fill, remapKernelIsa(kernel, table.isa()));
+                  ImageView<std::uint8_t> dst, std::uint8_t fill = 0) {
+  remap(table, src, dst, fill, table.isa());
 }
 
 }  // namespace f6d

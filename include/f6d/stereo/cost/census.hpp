@@ -36,6 +36,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "f6d/core/detail/simd_ops.hpp"
 #include "f6d/core/error.hpp"
 #include "f6d/core/simd.hpp"
 #include "f6d/core/thread_team.hpp"
@@ -510,18 +511,13 @@ inline int popcount64(std::uint64_t v) noexcept {
 }
 
 #if F6D_HAVE_SSE2
-/// Bit counts of every byte of v (SWAR: pairs, nibbles, bytes; each result in [0, 8]).
-inline __m128i popcountEpi8Sse2(__m128i v) {
-  const __m128i m1 = _mm_set1_epi8(0x55), m2 = _mm_set1_epi8(0x33), m4 = _mm_set1_epi8(0x0f);
-  v = _mm_sub_epi8(v, _mm_and_si128(_mm_srli_epi16(v, 1), m1));
-  v = _mm_add_epi8(_mm_and_si128(v, m2), _mm_and_si128(_mm_srli_epi16(v, 2), m2));
-  return _mm_and_si128(_mm_add_epi8(v, _mm_srli_epi16(v, 4)), m4);
-}
+/// Bit counts of every byte (SWAR; f6d/core/detail/simd_ops.hpp).
+using PopcountSse2 = f6d::detail::LaneOps<Isa::Sse2, std::uint8_t>;
 /// 16 costs popcount(l ^ r[k]), k = 0..15, as 16 bytes in order (64-bit descriptors).
 inline __m128i censusCost16Sse2(__m128i l, const std::uint64_t* r) {
   __m128i c[8];  // qword popcounts (< 65, low word of each qword)
   for (int i = 0; i < 8; ++i)
-    c[i] = _mm_sad_epu8(popcountEpi8Sse2(_mm_xor_si128(
+    c[i] = _mm_sad_epu8(PopcountSse2::popcount(_mm_xor_si128(
                             l, _mm_loadu_si128(reinterpret_cast<const __m128i*>(r) + i))),
                         _mm_setzero_si128());
   // dwords [a 0 b 0] and [c 0 d 0] -> words [a 0 b 0 c 0 d 0] (= dwords a b c d) -> ...
@@ -535,7 +531,7 @@ inline __m128i censusCost16Sse2(__m128i l, const std::uint32_t* r) {
   const __m128i ones = _mm_set1_epi16(1), low = _mm_set1_epi16(0xFF);
   __m128i c[4];  // dword popcounts
   for (int i = 0; i < 4; ++i) {
-    const __m128i b = popcountEpi8Sse2(
+    const __m128i b = PopcountSse2::popcount(
         _mm_xor_si128(l, _mm_loadu_si128(reinterpret_cast<const __m128i*>(r) + i)));
     const __m128i w = _mm_add_epi16(_mm_and_si128(b, low), _mm_srli_epi16(b, 8));
     c[i] = _mm_madd_epi16(w, ones);
@@ -577,15 +573,10 @@ inline void censusCostRowSse2(const D* lrow, const D* rrow, const CostRowLayout&
 
 #if F6D_HAVE_AVX2
 F6D_TARGET_AVX2_BEGIN
-/// Popcount of each 64-bit lane (nibble look-up table, Mula's method).
+using PopcountAvx2 = f6d::detail::LaneOps<Isa::Avx2, std::uint8_t>;
+/// Popcount of each 64-bit lane (byte counts by nibble look-up, Mula's method, then summed).
 inline __m256i popcountEpi64Avx2(__m256i v) {
-  const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2,
-                                       1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
-  const __m256i low = _mm256_set1_epi8(0x0f);
-  const __m256i lo = _mm256_and_si256(v, low);
-  const __m256i hi = _mm256_and_si256(_mm256_srli_epi16(v, 4), low);
-  const __m256i cnt = _mm256_add_epi8(_mm256_shuffle_epi8(lut, lo), _mm256_shuffle_epi8(lut, hi));
-  return _mm256_sad_epu8(cnt, _mm256_setzero_si256());
+  return _mm256_sad_epu8(PopcountAvx2::popcount(v), _mm256_setzero_si256());
 }
 /// 16 popcounts (of l XOR r[0..15]) as 16 uint16 in order.
 inline __m256i censusCost16Avx2(__m256i l, const std::uint64_t* r) {
@@ -623,9 +614,6 @@ inline void censusCostRowAvx2(const std::uint64_t* lrow, const std::uint64_t* rr
 
 inline void censusCostRowAvx2(const std::uint32_t* lrow, const std::uint32_t* rrow,
                               const CostRowLayout& layout, std::uint8_t* out) {
-  const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2,
-                                       1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
-  const __m256i low = _mm256_set1_epi8(0x0f);
   const __m256i ones8 = _mm256_set1_epi8(1), ones16 = _mm256_set1_epi16(1);
   for (int x = 0; x < layout.width; ++x) {
     const int sb = layout.span_begin[x], se = layout.span_end[x];
@@ -633,11 +621,8 @@ inline void censusCostRowAvx2(const std::uint32_t* lrow, const std::uint32_t* rr
     const std::uint32_t* r = rrow - x;
     const __m256i vl = _mm256_set1_epi32(static_cast<int>(lrow[x]));
     auto cnt = [&](const std::uint32_t* p) {  // 8 popcounts as dwords
-      const __m256i v =
-          _mm256_xor_si256(vl, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
-      const __m256i c8 =
-          _mm256_add_epi8(_mm256_shuffle_epi8(lut, _mm256_and_si256(v, low)),
-                          _mm256_shuffle_epi8(lut, _mm256_and_si256(_mm256_srli_epi16(v, 4), low)));
+      const __m256i c8 = PopcountAvx2::popcount(
+          _mm256_xor_si256(vl, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))));
       return _mm256_madd_epi16(_mm256_maddubs_epi16(c8, ones8), ones16);
     };
     for (int k = sb; k < se; k += 32) {

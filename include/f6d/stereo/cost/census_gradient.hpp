@@ -17,7 +17,9 @@
 /// strongly different cameras use CensusCost or MutualInformationCost.
 ///
 /// Policy of the matching-cost concept (cost/concept.hpp), cost_type = std::uint8_t; costRow()
-/// has scalar, SSE2, AVX2 and AVX-512 versions, tested bit-exact (costRowIsa<Isa>).
+/// has a scalar reference and SSE2, AVX2 and AVX-512 versions (one kernel over the helpers of
+/// f6d/core/detail/simd_ops.hpp, detail/census_gradient_isa.hpp), tested bit-exact
+/// (costRowIsa<Isa>).
 /// Threading: prepare() splits its rows over the team's threads (team form; results independent
 /// of the thread count); costRow() is const and re-entrant.
 
@@ -26,6 +28,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "f6d/core/detail/simd_ops.hpp"
 #include "f6d/core/error.hpp"
 #include "f6d/core/simd.hpp"
 #include "f6d/core/thread_team.hpp"
@@ -228,148 +231,19 @@ inline void censusGradientRowScalar(const CensusGradientRow& a, const CostRowLay
   }
 }
 
-#if F6D_HAVE_SSE2
-inline void censusGradientRowSse2(const CensusGradientRow& a, const CostRowLayout& layout,
-                                  std::uint8_t* out) {
-  const __m128i zero = _mm_setzero_si128();
-  const __m128i vwc = _mm_set1_epi16(short(a.wc)), vwg = _mm_set1_epi16(short(a.wg));
-  const __m128i eight = _mm_set1_epi16(8), vmax = _mm_set1_epi16(short(a.maxc));
-  auto ld = [](const std::uint8_t* p) {
-    return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
-  };
-  // All of it is SSE2: unsigned byte min/max/saturating subtraction, signed word min.
-  auto bt = [](__m128i u, __m128i u0, __m128i u1, __m128i v, __m128i v0, __m128i v1) {
-    const __m128i c0 = _mm_max_epu8(_mm_subs_epu8(u, v1), _mm_subs_epu8(v0, u));
-    const __m128i c1 = _mm_max_epu8(_mm_subs_epu8(v, u1), _mm_subs_epu8(u0, v));
-    return _mm_min_epu8(c0, c1);
-  };
-  auto half = [&](__m128i cc, __m128i gg, __m128i ii) {
-    // (wc c + wg (g + i / 4) + 8) >> 4 < 2^15, clamped
-    const __m128i t = _mm_add_epi16(gg, _mm_srli_epi16(ii, 2));
-    const __m128i sum =
-        _mm_add_epi16(_mm_mullo_epi16(cc, vwc), _mm_add_epi16(_mm_mullo_epi16(t, vwg), eight));
-    return _mm_min_epi16(_mm_srli_epi16(sum, 4), vmax);
-  };
-  for (int x = 0; x < layout.width; ++x) {
-    const int sb = layout.span_begin[x], se = layout.span_end[x];
-    std::uint8_t* o = out + layout.offset[x] - sb;
-    const __m128i vgu = _mm_set1_epi8(char(a.L[0][x])), vgu0 = _mm_set1_epi8(char(a.L[1][x])),
-                  vgu1 = _mm_set1_epi8(char(a.L[2][x]));
-    const __m128i viu = _mm_set1_epi8(char(a.L[3][x])), viu0 = _mm_set1_epi8(char(a.L[4][x])),
-                  viu1 = _mm_set1_epi8(char(a.L[5][x]));
-    const std::uint8_t *gv = a.R[0] - x, *gv0 = a.R[1] - x, *gv1 = a.R[2] - x;
-    const std::uint8_t *iv = a.R[3] - x, *iv0 = a.R[4] - x, *iv1 = a.R[5] - x;
-    int k = sb;
-    for (; k + 16 <= se; k += 16) {
-      const __m128i g = bt(vgu, vgu0, vgu1, ld(gv + k), ld(gv0 + k), ld(gv1 + k));
-      const __m128i in = bt(viu, viu0, viu1, ld(iv + k), ld(iv0 + k), ld(iv1 + k));
-      const __m128i c = ld(o + k);
-      const __m128i lo =
-          half(_mm_unpacklo_epi8(c, zero), _mm_unpacklo_epi8(g, zero), _mm_unpacklo_epi8(in, zero));
-      const __m128i hi =
-          half(_mm_unpackhi_epi8(c, zero), _mm_unpackhi_epi8(g, zero), _mm_unpackhi_epi8(in, zero));
-      _mm_storeu_si128(reinterpret_cast<__m128i*>(o + k), _mm_packus_epi16(lo, hi));
-    }
-    censusGradientSpanScalar(a, x, o, k, se);
-  }
-}
-#endif
-
-#if F6D_HAVE_AVX2
-F6D_TARGET_AVX2_BEGIN
-inline void censusGradientRowAvx2(const CensusGradientRow& a, const CostRowLayout& layout,
-                                  std::uint8_t* out) {
-  const __m256i zero = _mm256_setzero_si256();
-  const __m256i vwc = _mm256_set1_epi16(short(a.wc)), vwg = _mm256_set1_epi16(short(a.wg));
-  const __m256i eight = _mm256_set1_epi16(8), vmax = _mm256_set1_epi16(short(a.maxc));
-  auto ld = [](const std::uint8_t* p) {
-    return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
-  };
-  auto bt = [](__m256i u, __m256i u0, __m256i u1, __m256i v, __m256i v0, __m256i v1) {
-    const __m256i c0 = _mm256_max_epu8(_mm256_subs_epu8(u, v1), _mm256_subs_epu8(v0, u));
-    const __m256i c1 = _mm256_max_epu8(_mm256_subs_epu8(v, u1), _mm256_subs_epu8(u0, v));
-    return _mm256_min_epu8(c0, c1);
-  };
-  auto half = [&](__m256i cc, __m256i gg, __m256i ii) {
-    const __m256i t = _mm256_add_epi16(gg, _mm256_srli_epi16(ii, 2));
-    const __m256i sum = _mm256_add_epi16(_mm256_mullo_epi16(cc, vwc),
-                                         _mm256_add_epi16(_mm256_mullo_epi16(t, vwg), eight));
-    return _mm256_min_epi16(_mm256_srli_epi16(sum, 4), vmax);
-  };
-  for (int x = 0; x < layout.width; ++x) {
-    const int sb = layout.span_begin[x], se = layout.span_end[x];
-    std::uint8_t* o = out + layout.offset[x] - sb;
-    const __m256i vgu = _mm256_set1_epi8(char(a.L[0][x])), vgu0 = _mm256_set1_epi8(char(a.L[1][x])),
-                  vgu1 = _mm256_set1_epi8(char(a.L[2][x]));
-    const __m256i viu = _mm256_set1_epi8(char(a.L[3][x])), viu0 = _mm256_set1_epi8(char(a.L[4][x])),
-                  viu1 = _mm256_set1_epi8(char(a.L[5][x]));
-    const std::uint8_t *gv = a.R[0] - x, *gv0 = a.R[1] - x, *gv1 = a.R[2] - x;
-    const std::uint8_t *iv = a.R[3] - x, *iv0 = a.R[4] - x, *iv1 = a.R[5] - x;
-    int k = sb;
-    for (; k + 32 <= se; k += 32) {
-      const __m256i g = bt(vgu, vgu0, vgu1, ld(gv + k), ld(gv0 + k), ld(gv1 + k));
-      const __m256i in = bt(viu, viu0, viu1, ld(iv + k), ld(iv0 + k), ld(iv1 + k));
-      const __m256i c = ld(o + k);
-      const __m256i lo = half(_mm256_unpacklo_epi8(c, zero), _mm256_unpacklo_epi8(g, zero),
-                              _mm256_unpacklo_epi8(in, zero));
-      const __m256i hi = half(_mm256_unpackhi_epi8(c, zero), _mm256_unpackhi_epi8(g, zero),
-                              _mm256_unpackhi_epi8(in, zero));
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + k), _mm256_packus_epi16(lo, hi));
-    }
-    censusGradientSpanScalar(a, x, o, k, se);
-  }
-}
-F6D_TARGET_END
-#endif
-
-#if F6D_HAVE_AVX512
-F6D_TARGET_AVX512_BEGIN
-inline void censusGradientRowAvx512(const CensusGradientRow& a, const CostRowLayout& layout,
-                                    std::uint8_t* out) {
-  const __m512i zero = _mm512_setzero_si512();
-  const __m512i vwc = _mm512_set1_epi16(short(a.wc)), vwg = _mm512_set1_epi16(short(a.wg));
-  const __m512i eight = _mm512_set1_epi16(8), vmax = _mm512_set1_epi16(short(a.maxc));
-  auto bt = [](__m512i u, __m512i u0, __m512i u1, __m512i v, __m512i v0, __m512i v1) {
-    const __m512i c0 = _mm512_max_epu8(_mm512_subs_epu8(u, v1), _mm512_subs_epu8(v0, u));
-    const __m512i c1 = _mm512_max_epu8(_mm512_subs_epu8(v, u1), _mm512_subs_epu8(u0, v));
-    return _mm512_min_epu8(c0, c1);
-  };
-  auto half = [&](__m512i cc, __m512i gg, __m512i ii) {
-    // (wc c + wg (g + i / 4) + 8) >> 4, clamped
-    const __m512i t = _mm512_add_epi16(gg, _mm512_srli_epi16(ii, 2));
-    const __m512i sum = _mm512_add_epi16(_mm512_mullo_epi16(cc, vwc),
-                                         _mm512_add_epi16(_mm512_mullo_epi16(t, vwg), eight));
-    return _mm512_min_epi16(_mm512_srli_epi16(sum, 4), vmax);
-  };
-  for (int x = 0; x < layout.width; ++x) {
-    const int sb = layout.span_begin[x], se = layout.span_end[x];
-    std::uint8_t* o = out + layout.offset[x] - sb;
-    const __m512i vgu = _mm512_set1_epi8(char(a.L[0][x])), vgu0 = _mm512_set1_epi8(char(a.L[1][x])),
-                  vgu1 = _mm512_set1_epi8(char(a.L[2][x]));
-    const __m512i viu = _mm512_set1_epi8(char(a.L[3][x])), viu0 = _mm512_set1_epi8(char(a.L[4][x])),
-                  viu1 = _mm512_set1_epi8(char(a.L[5][x]));
-    const std::uint8_t *gv = a.R[0] - x, *gv0 = a.R[1] - x, *gv1 = a.R[2] - x;
-    const std::uint8_t *iv = a.R[3] - x, *iv0 = a.R[4] - x, *iv1 = a.R[5] - x;
-    int k = sb;
-    for (; k + 64 <= se; k += 64) {
-      const __m512i g = bt(vgu, vgu0, vgu1, _mm512_loadu_si512(gv + k), _mm512_loadu_si512(gv0 + k),
-                           _mm512_loadu_si512(gv1 + k));
-      const __m512i in = bt(viu, viu0, viu1, _mm512_loadu_si512(iv + k),
-                            _mm512_loadu_si512(iv0 + k), _mm512_loadu_si512(iv1 + k));
-      const __m512i c = _mm512_loadu_si512(o + k);
-      const __m512i lo = half(_mm512_unpacklo_epi8(c, zero), _mm512_unpacklo_epi8(g, zero),
-                              _mm512_unpacklo_epi8(in, zero));
-      const __m512i hi = half(_mm512_unpackhi_epi8(c, zero), _mm512_unpackhi_epi8(g, zero),
-                              _mm512_unpackhi_epi8(in, zero));
-      _mm512_storeu_si512(o + k, _mm512_packus_epi16(lo, hi));
-    }
-    censusGradientSpanScalar(a, x, o, k, se);
-  }
-}
-F6D_TARGET_END
-#endif
+/// The SIMD cost rows: explicit specialisations for every compiled Isa other than Scalar,
+/// written once in detail/census_gradient_isa.hpp.
+template <Isa I>
+struct CensusGradientSimd;
 
 }  // namespace detail
+
+}  // namespace f6d::stereo
+
+#define F6D_SIMD_ISA_FILE "f6d/stereo/detail/census_gradient_isa.hpp"
+#include "f6d/core/detail/simd_each_isa.hpp"
+
+namespace f6d::stereo {
 
 template <Isa I>
 void CensusGradientCost::costRowIsa(int y, const CostRowLayout& layout, cost_type* out) const {
@@ -383,16 +257,10 @@ void CensusGradientCost::costRowIsa(int y, const CostRowLayout& layout, cost_typ
   a.wc = params_.census_weight;
   a.wg = params_.gradient_weight;
   a.maxc = params_.max_cost;
-  if constexpr (I == Isa::Scalar) detail::censusGradientRowScalar(a, layout, out);
-#if F6D_HAVE_SSE2
-  if constexpr (I == Isa::Sse2) detail::censusGradientRowSse2(a, layout, out);
-#endif
-#if F6D_HAVE_AVX2
-  if constexpr (I == Isa::Avx2) detail::censusGradientRowAvx2(a, layout, out);
-#endif
-#if F6D_HAVE_AVX512
-  if constexpr (I == Isa::Avx512) detail::censusGradientRowAvx512(a, layout, out);
-#endif
+  if constexpr (I == Isa::Scalar)
+    detail::censusGradientRowScalar(a, layout, out);
+  else
+    detail::CensusGradientSimd<I>::row(a, layout, out);
 }
 
 }  // namespace f6d::stereo

@@ -345,192 +345,171 @@ void HierarchicalZssd::processFull(detail::IsaTag<F6D_ZSSD_ISA>, int l, bool fin
   const std::size_t fo = std::size_t(std::max(0, -lv.dmin) + detail::kZssdBlockW);
   const std::size_t fstride = fo + std::size_t(w + std::max(0, lv.dmax) + 4 * detail::kZssdBlockW);
   if (right_map) lv.rdisp.resize(w, lv.h);
-  // Border rows.
-  for (int y = 0; y < lv.h; ++y) {
-    if (y >= h && y < lv.h - h) continue;
-    for (int x = 0; x < w; ++x) {
-      if (right_map) lv.rdisp(x, y) = kInvalidDisparity;
-      if (finest)
-        sink.pixel(x, y, PixelOut{ZssdStatus::Border});
-      else
-        lv.disp(x, y) = kInvalidDisparity;
-    }
-  }
-  const int threads = prepareThreads(nbands);
-  std::atomic<int> next{0};
-  parallelForRange(
-      0, threads,
-      [&](int t0, int t1) {
-        for (int t = t0; t < t1; ++t) {
-          Workspace& ws = workspace(t);
-          reserveBandBuffers(ws, w);
-          ws.costs.reserve(std::size_t(kBandRows) * std::size_t(nd) * std::size_t(cs) +
-                           2 * cost_slack);
-          const std::size_t bw = std::size_t(kBandRows) * std::size_t(w);
-          ws.fbest.reserve(bw);
-          ws.fbestd.reserve(bw);
-          ws.fcm.reserve(bw);
-          ws.fcp.reserve(bw);
-          ws.fsec.reserve(std::max<std::size_t>(bw, kBandRows * detail::kZssdBlockW));
-          ws.felo.reserve(std::size_t(kBandRows) * fstride);
-          ws.fehi.reserve(std::size_t(kBandRows) * fstride);
-          ws.fst.reserve(bw);
-          ws.rbest.reserve(rstride);
-          ws.rbestd.reserve(rstride);
-          ws.bulo.reserve(std::size_t(nblocks));
-          ws.buhi.reserve(std::size_t(nblocks));
-          for (int band = next++; band < nbands; band = next++) {
-            const int y0 = h + band * kBandRows;
-            const int rows = std::min(kBandRows, lv.h - h - y0);
-            bandSums(Tag{}, lv, y0, rows, ws, squares, high_cost);
-            std::int32_t* band_costs = ws.costs.data() + cost_slack;
-            const std::ptrdiff_t c_row = std::ptrdiff_t(nd) * cs;
-            // E ranges of the band's pixels for the right-winner pass, empty where unset.
-            std::fill(ws.felo.data(), ws.felo.data() + std::size_t(rows) * fstride, 1);
-            std::fill(ws.fehi.data(), ws.fehi.data() + std::size_t(rows) * fstride, 0);
-            for (int bi = 0; bi < nblocks; ++bi) {
-              const int x0 = h + bi * detail::kZssdBlockW;
-              int ulo = std::numeric_limits<int>::max(), uhi = std::numeric_limits<int>::min();
-              detail::ZssdBlockRanges& rg = ws.ranges;
-              for (int yb = 0; yb < rows; ++yb) {
-                const int y = y0 + yb;
-                for (int xb = 0; xb < detail::kZssdBlockW; ++xb) {
-                  const int x = x0 + xb;
-                  const int i = yb * detail::kZssdBlockW + xb;
-                  ZssdStatus st = ZssdStatus::Valid;
-                  if (x >= w - h)
-                    st = ZssdStatus::Border;
-                  else if (finest && maskedOut(x, y))
-                    st = ZssdStatus::Masked;
-                  else if (lv.alo[std::size_t(x)] > lv.ahi[std::size_t(x)])
-                    st = ZssdStatus::EmptyRange;
-                  else if (tex_on &&
-                           ws.tex[std::size_t(yb) * nbStride(w) + std::size_t(x)] < tex_min)
-                    st = ZssdStatus::LowTexture;
-                  ws.st[i] = std::uint8_t(st);
-                  if (st == ZssdStatus::Valid) {
-                    rg.slo[i] = rg.elo[i] = lv.alo[std::size_t(x)];
-                    rg.shi[i] = rg.ehi[i] = lv.ahi[std::size_t(x)];
-                    ulo = std::min(ulo, rg.elo[i]);
-                    uhi = std::max(uhi, rg.ehi[i]);
-                  } else {
-                    rg.slo[i] = rg.elo[i] = 1;
-                    rg.shi[i] = rg.ehi[i] = 0;
-                  }
-                }
-              }
-              ws.bulo[std::size_t(bi)] = ulo;
-              ws.buhi[std::size_t(bi)] = uhi;
-              if (ulo <= uhi) {
-                detail::ZssdBlockArgs a;
-                a.left = lv.l(x0, y0);
-                a.right = lv.r(x0, y0);
-                a.left_stride = lv.left.stride();
-                a.right_stride = lv.right.stride();
-                a.sl = ws.sl.data() + pad_l_ + x0;
-                a.sr = ws.sr.data() + pad_l_ + x0;
-                a.sum_stride = std::ptrdiff_t(rstride);
-                a.rows = rows;
-                a.dlo = ulo;
-                a.dhi = uhi;
-                a.out = band_costs + std::ptrdiff_t(ulo - lv.dmin) * cs + x0;
-                a.out_row = c_row;
-                a.out_d = cs;
-                K::blockCosts(a, h);
-                const detail::ZssdRun run{ulo, uhi};
-                K::blockArgmin(band_costs + x0, c_row, cs, lv.dmin, &run, 1, rows, rg, ws.best);
-                if (uniq > 0)
-                  K::blockSecond(band_costs + x0, c_row, cs, lv.dmin, ulo, uhi, rows, rg, ws.best,
-                                 ws.fsec.data());
-              }
-              // Copy the block's results into the band arrays.
-              for (int yb = 0; yb < rows; ++yb) {
-                for (int xb = 0; xb < detail::kZssdBlockW; ++xb) {
-                  const int x = x0 + xb;
-                  if (x >= w) break;
-                  const int i = yb * detail::kZssdBlockW + xb;
-                  const std::size_t j = std::size_t(yb) * std::size_t(w) + std::size_t(x);
-                  const bool ok = ws.st[i] == std::uint8_t(ZssdStatus::Valid);
-                  ws.fst[j] = ws.st[i];
-                  ws.fbest[j] = ok ? ws.best.best[i] : detail::kZssdNoCost;
-                  ws.fbestd[j] = ok ? ws.best.bestd[i] : 0;
-                  ws.fcm[j] = ok ? ws.best.cm[i] : detail::kZssdNoCost;
-                  ws.fcp[j] = ok ? ws.best.cp[i] : detail::kZssdNoCost;
-                  ws.felo[std::size_t(yb) * fstride + fo + std::size_t(x)] = rg.elo[i];
-                  ws.fehi[std::size_t(yb) * fstride + fo + std::size_t(x)] = rg.ehi[i];
-                }
-              }
-              if (uniq > 0 && ulo <= uhi) {
-                // Uniqueness (fsec holds this block's second-best costs, [yb * 16 + xb]).
-                for (int yb = 0; yb < rows; ++yb)
-                  for (int xb = 0; xb < detail::kZssdBlockW; ++xb) {
-                    const int x = x0 + xb;
-                    if (x >= w) break;
-                    const int i = yb * detail::kZssdBlockW + xb;
-                    const std::size_t j = std::size_t(yb) * std::size_t(w) + std::size_t(x);
-                    if (ws.fst[j] != std::uint8_t(ZssdStatus::Valid)) continue;
-                    const std::int32_t c2 = ws.fsec[std::size_t(i)];
-                    if (c2 != detail::kZssdNoCost &&
-                        std::int64_t(c2) * 100 < std::int64_t(ws.fbest[j]) * (100 + uniq))
-                      ws.fst[j] = std::uint8_t(ZssdStatus::NotUnique);
-                  }
-              }
-            }
-            // Left-right check: right winners of every row over all blocks.
-            if (lr || right_map) {
-              for (int yb = 0; yb < rows; ++yb) {
-                std::int32_t* rb = ws.rbest.data();
-                std::int32_t* rd = ws.rbestd.data();
-                const std::int32_t* fl = ws.felo.data() + std::size_t(yb) * fstride + fo;
-                const std::int32_t* fh = ws.fehi.data() + std::size_t(yb) * fstride + fo;
-                K::rowRight(band_costs + yb * c_row, cs, lv.dmin, lv.dmin, lv.dmax, fl, fh, w, rb,
-                            rd);
-                if (right_map) {
-                  std::int16_t* o = lv.rdisp.row(y0 + yb);
-                  for (int x = 0; x < w; ++x)
-                    o[x] = (x >= h && x < w - h && rb[x] != detail::kZssdNoCost)
-                               ? std::int16_t(rd[x])
-                               : kInvalidDisparity;
-                }
-                const int tol = params_.lr_tolerance;
-                for (int x = h; x < w - h && lr; ++x) {
-                  const std::size_t j = std::size_t(yb) * std::size_t(w) + std::size_t(x);
-                  if (ws.fst[j] != std::uint8_t(ZssdStatus::Valid)) continue;
-                  const int d = ws.fbestd[j];
-                  const int dr = rd[x - d];
-                  if (rb[x - d] == detail::kZssdNoCost || std::abs(dr - d) > tol)
-                    ws.fst[j] = std::uint8_t(ZssdStatus::LeftRight);
-                }
-              }
-            }
-            // Outputs.
-            for (int yb = 0; yb < rows; ++yb) {
-              const int y = y0 + yb;
-              for (int x = 0; x < w; ++x) {
-                const std::size_t j = std::size_t(yb) * std::size_t(w) + std::size_t(x);
-                const ZssdStatus st =
-                    (x < h || x >= w - h) ? ZssdStatus::Border : ZssdStatus(ws.fst[j]);
-                if (finest) {
-                  if (st == ZssdStatus::Valid) {
-                    PixelOut p{st, ws.fbest[j], ws.fbestd[j], ws.fcm[j], ws.fcp[j]};
-                    if (squares) p.tex_l = ws.tex[std::size_t(yb) * nbStride(w) + std::size_t(x)];
-                    if (high_cost)
-                      p.tex_r =
-                          ws.texr[std::size_t(yb) * rstride + std::size_t(pad_l_ + x - p.bestd)];
-                    sink.pixel(x, y, p);
-                  } else {
-                    sink.pixel(x, y, PixelOut{st});
-                  }
-                } else {
-                  lv.disp(x, y) =
-                      st == ZssdStatus::Valid ? std::int16_t(ws.fbestd[j]) : kInvalidDisparity;
-                }
+  detail::zssdForBorderRows(w, lv.h, h, [&](int x, int y) {
+    if (right_map) lv.rdisp(x, y) = kInvalidDisparity;
+    if (finest)
+      sink.pixel(x, y, PixelOut{ZssdStatus::Border});
+    else
+      lv.disp(x, y) = kInvalidDisparity;
+  });
+  detail::zssdForEachItem(
+      nbands, prepareThreads(nbands), [&](int t) -> Workspace& { return workspace(t); },
+      [&](Workspace& ws) {
+        reserveBandBuffers(ws, w);
+        ws.costs.reserve(std::size_t(kBandRows) * std::size_t(nd) * std::size_t(cs) +
+                         2 * cost_slack);
+        const std::size_t bw = std::size_t(kBandRows) * std::size_t(w);
+        ws.fbest.reserve(bw);
+        ws.fbestd.reserve(bw);
+        ws.fcm.reserve(bw);
+        ws.fcp.reserve(bw);
+        ws.fsec.reserve(std::max<std::size_t>(bw, kBandRows * detail::kZssdBlockW));
+        ws.felo.reserve(std::size_t(kBandRows) * fstride);
+        ws.fehi.reserve(std::size_t(kBandRows) * fstride);
+        ws.fst.reserve(bw);
+        ws.rbest.reserve(rstride);
+        ws.rbestd.reserve(rstride);
+        ws.bulo.reserve(std::size_t(nblocks));
+        ws.buhi.reserve(std::size_t(nblocks));
+      },
+      [&](Workspace& ws, int band) {
+        const int y0 = h + band * kBandRows;
+        const int rows = std::min(kBandRows, lv.h - h - y0);
+        bandSums(Tag{}, lv, y0, rows, ws, squares, high_cost);
+        std::int32_t* band_costs = ws.costs.data() + cost_slack;
+        const std::ptrdiff_t c_row = std::ptrdiff_t(nd) * cs;
+        // E ranges of the band's pixels for the right-winner pass, empty where unset.
+        std::fill(ws.felo.data(), ws.felo.data() + std::size_t(rows) * fstride, 1);
+        std::fill(ws.fehi.data(), ws.fehi.data() + std::size_t(rows) * fstride, 0);
+        for (int bi = 0; bi < nblocks; ++bi) {
+          const int x0 = h + bi * detail::kZssdBlockW;
+          int ulo = std::numeric_limits<int>::max(), uhi = std::numeric_limits<int>::min();
+          detail::ZssdBlockRanges& rg = ws.ranges;
+          for (int yb = 0; yb < rows; ++yb) {
+            const int y = y0 + yb;
+            for (int xb = 0; xb < detail::kZssdBlockW; ++xb) {
+              const int x = x0 + xb;
+              const int i = yb * detail::kZssdBlockW + xb;
+              ZssdStatus st = ZssdStatus::Valid;
+              if (x >= w - h)
+                st = ZssdStatus::Border;
+              else if (finest && maskedOut(x, y))
+                st = ZssdStatus::Masked;
+              else if (lv.alo[std::size_t(x)] > lv.ahi[std::size_t(x)])
+                st = ZssdStatus::EmptyRange;
+              else if (tex_on && ws.tex[std::size_t(yb) * nbStride(w) + std::size_t(x)] < tex_min)
+                st = ZssdStatus::LowTexture;
+              ws.st[i] = std::uint8_t(st);
+              if (st == ZssdStatus::Valid) {
+                rg.slo[i] = rg.elo[i] = lv.alo[std::size_t(x)];
+                rg.shi[i] = rg.ehi[i] = lv.ahi[std::size_t(x)];
+                ulo = std::min(ulo, rg.elo[i]);
+                uhi = std::max(uhi, rg.ehi[i]);
+              } else {
+                rg.slo[i] = rg.elo[i] = 1;
+                rg.shi[i] = rg.ehi[i] = 0;
               }
             }
           }
+          ws.bulo[std::size_t(bi)] = ulo;
+          ws.buhi[std::size_t(bi)] = uhi;
+          if (ulo <= uhi) {
+            detail::ZssdBlockArgs a = detail::zssdBandBlockArgs(
+                lv, x0, y0, rows, ws.sl.data() + pad_l_, ws.sr.data() + pad_l_, rstride);
+            a.dlo = ulo;
+            a.dhi = uhi;
+            a.out = band_costs + std::ptrdiff_t(ulo - lv.dmin) * cs + x0;
+            a.out_row = c_row;
+            a.out_d = cs;
+            K::blockCosts(a, h);
+            const detail::ZssdRun run{ulo, uhi};
+            K::blockArgmin(band_costs + x0, c_row, cs, lv.dmin, &run, 1, rows, rg, ws.best);
+            if (uniq > 0)
+              K::blockSecond(band_costs + x0, c_row, cs, lv.dmin, ulo, uhi, rows, rg, ws.best,
+                             ws.fsec.data());
+          }
+          // Copy the block's results into the band arrays.
+          for (int yb = 0; yb < rows; ++yb) {
+            for (int xb = 0; xb < detail::kZssdBlockW; ++xb) {
+              const int x = x0 + xb;
+              if (x >= w) break;
+              const int i = yb * detail::kZssdBlockW + xb;
+              const std::size_t j = std::size_t(yb) * std::size_t(w) + std::size_t(x);
+              const bool ok = ws.st[i] == std::uint8_t(ZssdStatus::Valid);
+              ws.fst[j] = ws.st[i];
+              ws.fbest[j] = ok ? ws.best.best[i] : detail::kZssdNoCost;
+              ws.fbestd[j] = ok ? ws.best.bestd[i] : 0;
+              ws.fcm[j] = ok ? ws.best.cm[i] : detail::kZssdNoCost;
+              ws.fcp[j] = ok ? ws.best.cp[i] : detail::kZssdNoCost;
+              ws.felo[std::size_t(yb) * fstride + fo + std::size_t(x)] = rg.elo[i];
+              ws.fehi[std::size_t(yb) * fstride + fo + std::size_t(x)] = rg.ehi[i];
+            }
+          }
+          if (uniq > 0 && ulo <= uhi) {
+            // Uniqueness (fsec holds this block's second-best costs, [yb * 16 + xb]).
+            for (int yb = 0; yb < rows; ++yb)
+              for (int xb = 0; xb < detail::kZssdBlockW; ++xb) {
+                const int x = x0 + xb;
+                if (x >= w) break;
+                const int i = yb * detail::kZssdBlockW + xb;
+                const std::size_t j = std::size_t(yb) * std::size_t(w) + std::size_t(x);
+                if (ws.fst[j] != std::uint8_t(ZssdStatus::Valid)) continue;
+                const std::int32_t c2 = ws.fsec[std::size_t(i)];
+                if (c2 != detail::kZssdNoCost &&
+                    std::int64_t(c2) * 100 < std::int64_t(ws.fbest[j]) * (100 + uniq))
+                  ws.fst[j] = std::uint8_t(ZssdStatus::NotUnique);
+              }
+          }
         }
-      },
-      1, threads);
+        // Left-right check: right winners of every row over all blocks.
+        if (lr || right_map) {
+          for (int yb = 0; yb < rows; ++yb) {
+            std::int32_t* rb = ws.rbest.data();
+            std::int32_t* rd = ws.rbestd.data();
+            const std::int32_t* fl = ws.felo.data() + std::size_t(yb) * fstride + fo;
+            const std::int32_t* fh = ws.fehi.data() + std::size_t(yb) * fstride + fo;
+            K::rowRight(band_costs + yb * c_row, cs, lv.dmin, lv.dmin, lv.dmax, fl, fh, w, rb, rd);
+            if (right_map) {
+              std::int16_t* o = lv.rdisp.row(y0 + yb);
+              for (int x = 0; x < w; ++x)
+                o[x] = (x >= h && x < w - h && rb[x] != detail::kZssdNoCost) ? std::int16_t(rd[x])
+                                                                             : kInvalidDisparity;
+            }
+            const int tol = params_.lr_tolerance;
+            for (int x = h; x < w - h && lr; ++x) {
+              const std::size_t j = std::size_t(yb) * std::size_t(w) + std::size_t(x);
+              if (ws.fst[j] != std::uint8_t(ZssdStatus::Valid)) continue;
+              const int d = ws.fbestd[j];
+              const int dr = rd[x - d];
+              if (rb[x - d] == detail::kZssdNoCost || std::abs(dr - d) > tol)
+                ws.fst[j] = std::uint8_t(ZssdStatus::LeftRight);
+            }
+          }
+        }
+        // Outputs.
+        for (int yb = 0; yb < rows; ++yb) {
+          const int y = y0 + yb;
+          for (int x = 0; x < w; ++x) {
+            const std::size_t j = std::size_t(yb) * std::size_t(w) + std::size_t(x);
+            const ZssdStatus st =
+                (x < h || x >= w - h) ? ZssdStatus::Border : ZssdStatus(ws.fst[j]);
+            if (finest) {
+              if (st == ZssdStatus::Valid) {
+                PixelOut p{st, ws.fbest[j], ws.fbestd[j], ws.fcm[j], ws.fcp[j]};
+                if (squares) p.tex_l = ws.tex[std::size_t(yb) * nbStride(w) + std::size_t(x)];
+                if (high_cost)
+                  p.tex_r = ws.texr[std::size_t(yb) * rstride + std::size_t(pad_l_ + x - p.bestd)];
+                sink.pixel(x, y, p);
+              } else {
+                sink.pixel(x, y, PixelOut{st});
+              }
+            } else {
+              lv.disp(x, y) =
+                  st == ZssdStatus::Valid ? std::int16_t(ws.fbestd[j]) : kInvalidDisparity;
+            }
+          }
+        }
+      });
 }
 
 // A finer level: ranges from the level above (l + 1), search, checks. At the finest level the
@@ -559,132 +538,106 @@ void HierarchicalZssd::processFine(detail::IsaTag<F6D_ZSSD_ISA>, int l, bool fin
   constexpr int BW = detail::kZssdBlockW;
   constexpr int kBig = 1 << 30;
   const std::ptrdiff_t c_row = std::ptrdiff_t(nd) * BW;
-  for (int y = 0; y < lv.h; ++y) {
-    if (y >= h && y < lv.h - h) continue;
-    for (int x = 0; x < w; ++x) {
-      if (finest)
-        sink.pixel(x, y, PixelOut{ZssdStatus::Border});
-      else
-        lv.disp(x, y) = kInvalidDisparity;
-    }
-  }
-  const int threads = prepareThreads(nbands);
-  std::atomic<int> next{0};
-  parallelForRange(
-      0, threads,
-      [&](int t0, int t1) {
-        for (int t = t0; t < t1; ++t) {
-          Workspace& ws = workspace(t);
-          reserveBandBuffers(ws, w);
-          ws.costs.reserve(std::size_t(kBandRows) * std::size_t(c_row));
-          ws.cnt.reserve(std::size_t(nd) + 2);
-          std::fill(ws.cnt.data(), ws.cnt.data() + nd + 2, 0);
-          ws.runs.reserve(std::size_t(nd) + 1);
-          ws.tex.reserve(ms * kBandRows);
-          if (!tex_on) std::fill(ws.tex.data(), ws.tex.data() + ms * kBandRows, 0);
-          for (int band = next++; band < nbands; band = next++) {
-            const int y0 = h + band * kBandRows;
-            const int rows = std::min(kBandRows, lv.h - h - y0);
-            bandSums(Tag{}, lv, y0, rows, ws, squares, right_squares);
-            bandNeighbourhood(Tag{}, lv, coarse, y0, rows, ws);
-            for (int y = y0; y < y0 + rows; ++y) {
-              for (int x = 0; x < w; x = (x == h - 1 ? w - h : x + 1)) {
-                if (finest)
-                  sink.pixel(x, y, PixelOut{ZssdStatus::Border});
-                else
-                  lv.disp(x, y) = kInvalidDisparity;
+  // Pixels whose window does not fit into the level.
+  auto border = [&](int x, int y) {
+    if (finest)
+      sink.pixel(x, y, PixelOut{ZssdStatus::Border});
+    else
+      lv.disp(x, y) = kInvalidDisparity;
+  };
+  detail::zssdForBorderRows(w, lv.h, h, border);
+  detail::zssdForEachItem(
+      nbands, prepareThreads(nbands), [&](int t) -> Workspace& { return workspace(t); },
+      [&](Workspace& ws) {
+        reserveBandBuffers(ws, w);
+        ws.costs.reserve(std::size_t(kBandRows) * std::size_t(c_row));
+        ws.cnt.reserve(std::size_t(nd) + 2);
+        std::fill(ws.cnt.data(), ws.cnt.data() + nd + 2, 0);
+        ws.runs.reserve(std::size_t(nd) + 1);
+        ws.tex.reserve(ms * kBandRows);
+        if (!tex_on) std::fill(ws.tex.data(), ws.tex.data() + ms * kBandRows, 0);
+      },
+      [&](Workspace& ws, int band) {
+        const int y0 = h + band * kBandRows;
+        const int rows = std::min(kBandRows, lv.h - h - y0);
+        bandSums(Tag{}, lv, y0, rows, ws, squares, right_squares);
+        bandNeighbourhood(Tag{}, lv, coarse, y0, rows, ws);
+        for (int y = y0; y < y0 + rows; ++y)
+          for (int x = 0; x < w; x = (x == h - 1 ? w - h : x + 1)) border(x, y);
+        for (int x0 = h; x0 < w - h; x0 += BW) {
+          detail::ZssdBlockRanges& rg = ws.ranges;
+          std::int32_t* sti = ws.sti;
+          int ulo = kBig, uhi = -kBig;
+          // Per-pixel ranges and early statuses.
+          constexpr int LN = detail::ZssdSimd<I>::kLanes;
+          alignas(64) std::int32_t acc_lo[LN], acc_hi[LN];
+          for (int i = 0; i < LN; ++i) {
+            acc_lo[i] = kBig;
+            acc_hi[i] = -kBig;
+          }
+          for (int yb = 0; yb < rows; ++yb) {
+            const std::uint8_t* mk = (mask_on ? mask_.row(y0 + yb) : ones_.data()) + x0;
+            blockSetupRow(Tag{}, ws.mn.data() + std::size_t(yb) * ms + x0,
+                          ws.mx.data() + std::size_t(yb) * ms + x0,
+                          ws.tex.data() + std::size_t(yb) * ms + x0, lv.alo.data() + x0,
+                          lv.ahi.data() + x0, mk, r, tex_min, rg, sti, yb * BW, acc_lo, acc_hi);
+          }
+          for (int i = 0; i < LN; ++i) {
+            ulo = acc_lo[i] < ulo ? acc_lo[i] : ulo;
+            uhi = acc_hi[i] > uhi ? acc_hi[i] : uhi;
+          }
+          if (ulo <= uhi) {
+            const int nruns = buildRuns(rg.elo, rg.ehi, rows * BW, ulo, uhi, ws.cnt.data(), lv.dmin,
+                                        ws.runs.data());
+            detail::ZssdBlockArgs a = detail::zssdBandBlockArgs(
+                lv, x0, y0, rows, ws.sl.data() + pad_l_, ws.sr.data() + pad_l_, rstride);
+            a.out_row = c_row;
+            a.out_d = BW;
+            K::blockCostsRuns(a, ws.runs.data(), nruns, ws.costs.data(), lv.dmin, h);
+            K::blockArgmin(ws.costs.data(), c_row, BW, lv.dmin, ws.runs.data(), nruns, rows, rg,
+                           ws.best);
+          } else {
+            for (int i = 0; i < rows * BW; ++i) ws.best.bestd[i] = 0;
+          }
+          const int n = std::min(BW, w - h - x0);
+          if (finest) {
+            alignas(64) std::int32_t d16[detail::kZssdMaxRows * BW];
+            alignas(64) std::int32_t tl[BW], tr[BW], hn[BW], hx[BW];
+            for (int yb = 0; yb < rows; ++yb) {
+              const int i0 = yb * BW;
+              const std::int32_t* bd = ws.best.bestd + i0;
+              for (int xb = 0; xb < BW; ++xb) {
+                tl[xb] = tr[xb] = 0;
+                hn[xb] = -kRightNone;
+                hx[xb] = kRightNone;
               }
+              if (squares) {
+                const std::int32_t* tx = ws.tex.data() + std::size_t(yb) * ms + x0;
+                for (int xb = 0; xb < BW; ++xb) tl[xb] = tx[xb];
+              }
+              // Right-pixel inputs at x - bestd (bestd is 0 for lanes without a result).
+              const int cy = std::min((y0 + yb) >> cfg.lr_shift, top.h - 1);
+              gatherRight(Tag{},
+                          right_squares
+                              ? ws.texr.data() + std::size_t(yb) * rstride + std::size_t(pad_l_)
+                              : nullptr,
+                          fine_lr ? top.rmn.row(cy) : nullptr, fine_lr ? top.rmx.row(cy) : nullptr,
+                          x0, cfg.lr_shift, top.w - 1, bd, tr, hn, hx);
+              finishLanes(Tag{}, BW, sti + i0, ws.best.best + i0, bd, ws.best.cm + i0,
+                          ws.best.cp + i0, tl, tr, hn, hx, cfg, sti + i0, d16 + i0);
+              sink.row(y0 + yb, x0, n, d16 + i0, sti + i0);
             }
-            for (int x0 = h; x0 < w - h; x0 += BW) {
-              detail::ZssdBlockRanges& rg = ws.ranges;
-              std::int32_t* sti = ws.sti;
-              int ulo = kBig, uhi = -kBig;
-              // Per-pixel ranges and early statuses.
-              constexpr int LN = detail::ZssdSimd<I>::kLanes;
-              alignas(64) std::int32_t acc_lo[LN], acc_hi[LN];
-              for (int i = 0; i < LN; ++i) {
-                acc_lo[i] = kBig;
-                acc_hi[i] = -kBig;
-              }
-              for (int yb = 0; yb < rows; ++yb) {
-                const std::uint8_t* mk = (mask_on ? mask_.row(y0 + yb) : ones_.data()) + x0;
-                blockSetupRow(Tag{}, ws.mn.data() + std::size_t(yb) * ms + x0,
-                              ws.mx.data() + std::size_t(yb) * ms + x0,
-                              ws.tex.data() + std::size_t(yb) * ms + x0, lv.alo.data() + x0,
-                              lv.ahi.data() + x0, mk, r, tex_min, rg, sti, yb * BW, acc_lo, acc_hi);
-              }
-              for (int i = 0; i < LN; ++i) {
-                ulo = acc_lo[i] < ulo ? acc_lo[i] : ulo;
-                uhi = acc_hi[i] > uhi ? acc_hi[i] : uhi;
-              }
-              if (ulo <= uhi) {
-                const int nruns = buildRuns(rg.elo, rg.ehi, rows * BW, ulo, uhi, ws.cnt.data(),
-                                            lv.dmin, ws.runs.data());
-                detail::ZssdBlockArgs a;
-                a.left = lv.l(x0, y0);
-                a.right = lv.r(x0, y0);
-                a.left_stride = lv.left.stride();
-                a.right_stride = lv.right.stride();
-                a.sl = ws.sl.data() + pad_l_ + x0;
-                a.sr = ws.sr.data() + pad_l_ + x0;
-                a.sum_stride = std::ptrdiff_t(rstride);
-                a.rows = rows;
-                a.out_row = c_row;
-                a.out_d = BW;
-                for (int k = 0; k < nruns; ++k) {
-                  a.dlo = ws.runs[std::size_t(k)].lo;
-                  a.dhi = ws.runs[std::size_t(k)].hi;
-                  a.out = ws.costs.data() + std::ptrdiff_t(a.dlo - lv.dmin) * BW;
-                  K::blockCosts(a, h);
-                }
-                K::blockArgmin(ws.costs.data(), c_row, BW, lv.dmin, ws.runs.data(), nruns, rows, rg,
-                               ws.best);
-              } else {
-                for (int i = 0; i < rows * BW; ++i) ws.best.bestd[i] = 0;
-              }
-              const int n = std::min(BW, w - h - x0);
-              if (finest) {
-                alignas(64) std::int32_t d16[detail::kZssdMaxRows * BW];
-                alignas(64) std::int32_t tl[BW], tr[BW], hn[BW], hx[BW];
-                for (int yb = 0; yb < rows; ++yb) {
-                  const int i0 = yb * BW;
-                  const std::int32_t* bd = ws.best.bestd + i0;
-                  for (int xb = 0; xb < BW; ++xb) {
-                    tl[xb] = tr[xb] = 0;
-                    hn[xb] = -kRightNone;
-                    hx[xb] = kRightNone;
-                  }
-                  if (squares) {
-                    const std::int32_t* tx = ws.tex.data() + std::size_t(yb) * ms + x0;
-                    for (int xb = 0; xb < BW; ++xb) tl[xb] = tx[xb];
-                  }
-                  // Right-pixel inputs at x - bestd (bestd is 0 for lanes without a result).
-                  const int cy = std::min((y0 + yb) >> cfg.lr_shift, top.h - 1);
-                  gatherRight(Tag{},
-                              right_squares
-                                  ? ws.texr.data() + std::size_t(yb) * rstride + std::size_t(pad_l_)
-                                  : nullptr,
-                              fine_lr ? top.rmn.row(cy) : nullptr,
-                              fine_lr ? top.rmx.row(cy) : nullptr, x0, cfg.lr_shift, top.w - 1, bd,
-                              tr, hn, hx);
-                  finishLanes(Tag{}, BW, sti + i0, ws.best.best + i0, bd, ws.best.cm + i0,
-                              ws.best.cp + i0, tl, tr, hn, hx, cfg, sti + i0, d16 + i0);
-                  sink.row(y0 + yb, x0, n, d16 + i0, sti + i0);
-                }
-              } else {
-                for (int yb = 0; yb < rows; ++yb) {
-                  std::int16_t* o = lv.disp.row(y0 + yb) + x0;
-                  const std::int32_t* st = sti + yb * BW;
-                  const std::int32_t* bd = ws.best.bestd + yb * BW;
-                  for (int xb = 0; xb < n; ++xb)
-                    o[xb] = st[xb] == 0 ? std::int16_t(bd[xb]) : kInvalidDisparity;
-                }
-              }
+          } else {
+            for (int yb = 0; yb < rows; ++yb) {
+              std::int16_t* o = lv.disp.row(y0 + yb) + x0;
+              const std::int32_t* st = sti + yb * BW;
+              const std::int32_t* bd = ws.best.bestd + yb * BW;
+              for (int xb = 0; xb < n; ++xb)
+                o[xb] = st[xb] == 0 ? std::int16_t(bd[xb]) : kInvalidDisparity;
             }
           }
         }
-      },
-      1, threads);
+      });
 }
 
 }  // namespace f6d::stereo

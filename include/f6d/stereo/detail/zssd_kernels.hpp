@@ -194,33 +194,6 @@ decltype(auto) zssdWithIsa(Isa isa, F&& f) {
 }  // namespace f6d::stereo::detail
 
 // The kernels, once per instruction set.
-#define F6D_ZSSD_ISA ::f6d::Isa::Scalar
-#define F6D_ZSSD_ISA_LEVEL 0
-#include "f6d/stereo/detail/zssd_kernels_isa.hpp"
-#undef F6D_ZSSD_ISA
-#undef F6D_ZSSD_ISA_LEVEL
-#if F6D_HAVE_SSE2
-#define F6D_ZSSD_ISA ::f6d::Isa::Sse2
-#define F6D_ZSSD_ISA_LEVEL 1
-#include "f6d/stereo/detail/zssd_kernels_isa.hpp"
-#undef F6D_ZSSD_ISA
-#undef F6D_ZSSD_ISA_LEVEL
-#endif
-#if F6D_HAVE_AVX2
-F6D_TARGET_AVX2_BEGIN
-#define F6D_ZSSD_ISA ::f6d::Isa::Avx2
-#define F6D_ZSSD_ISA_LEVEL 2
-#include "f6d/stereo/detail/zssd_kernels_isa.hpp"
-#undef F6D_ZSSD_ISA
-#undef F6D_ZSSD_ISA_LEVEL
-F6D_TARGET_END
-#endif
-#if F6D_HAVE_AVX512
-F6D_TARGET_AVX512_BEGIN
-#define F6D_ZSSD_ISA ::f6d::Isa::Avx512
-#define F6D_ZSSD_ISA_LEVEL 3
-#include "f6d/stereo/detail/zssd_kernels_isa.hpp"
-#undef F6D_ZSSD_ISA
-#undef F6D_ZSSD_ISA_LEVEL
-F6D_TARGET_END
-#endif
+#define F6D_SIMD_ISA_FILE "f6d/stereo/detail/zssd_kernels_isa.hpp"
+#define F6D_SIMD_ISA_SCALAR
+#include "f6d/core/detail/simd_each_isa.hpp"

@@ -1,23 +1,23 @@
-// No include guard: included by detail/zssd_kernels.hpp once per instruction set, inside that
-// instruction set's target region (f6d/core/simd.hpp), with F6D_ZSSD_ISA naming it and
-// F6D_ZSSD_ISA_LEVEL its number (0 Scalar, 1 Sse2, 2 Avx2, 3 Avx512).
+// No include guard: included by detail/zssd_kernels.hpp once per instruction set, through
+// f6d/core/detail/simd_each_isa.hpp (inside that instruction set's target region), with
+// F6D_SIMD_ISA naming it and F6D_SIMD_ISA_LEVEL its number (0 Scalar, 1 Sse2, 2 Avx2, 3 Avx512).
 /// @file
 /// @brief The ZSSD kernels of one instruction set (detail, not public API): the explicit
-/// specialisation ZssdKernels<F6D_ZSSD_ISA>. See detail/zssd_kernels.hpp for what they compute.
+/// specialisation ZssdKernels<F6D_SIMD_ISA>. See detail/zssd_kernels.hpp for what they compute.
 ///
 /// Every function is defined here, textually inside the target region, so that the SIMD
 /// wrappers (detail/zssd_simd.hpp) inline into them and the plain loops (window sums) are
 /// auto-vectorised for the same target.
 
-#if !defined(F6D_ZSSD_ISA) || !defined(F6D_ZSSD_ISA_LEVEL)
+#if !defined(F6D_SIMD_ISA) || !defined(F6D_SIMD_ISA_LEVEL)
 #error "detail/zssd_kernels_isa.hpp is included by detail/zssd_kernels.hpp only"
 #endif
 
 namespace f6d::stereo::detail {
 
 template <>
-struct ZssdKernels<F6D_ZSSD_ISA> {
-  static constexpr Isa kIsa = F6D_ZSSD_ISA;
+struct ZssdKernels<F6D_SIMD_ISA> {
+  static constexpr Isa kIsa = F6D_SIMD_ISA;
   using S = ZssdSimd<kIsa>;
   using V = typename S::V;
   using M = typename S::M;
@@ -117,51 +117,44 @@ struct ZssdKernels<F6D_ZSSD_ISA> {
     }
   }
 
+  /// Calls f(std::integral_constant<int, H>{}) for a run-time window radius H in 1..6 (6 for
+  /// anything else).
+  template <class F>
+  static void withRadius(int radius, F&& f) noexcept {
+    switch (radius) {
+      case 1:
+        return f(std::integral_constant<int, 1>{});
+      case 2:
+        return f(std::integral_constant<int, 2>{});
+      case 3:
+        return f(std::integral_constant<int, 3>{});
+      case 4:
+        return f(std::integral_constant<int, 4>{});
+      case 5:
+        return f(std::integral_constant<int, 5>{});
+      default:
+        return f(std::integral_constant<int, 6>{});
+    }
+  }
+
   /// windowSumsRows with a run-time radius 1..6.
   static void windowSumsBand(int radius, const std::uint8_t* row0, std::ptrdiff_t stride, int rows,
                              int x_begin, int x_end, std::int32_t* sum, std::ptrdiff_t sum_stride,
                              std::int32_t* sumsq, std::ptrdiff_t sq_stride, std::int32_t* col,
                              std::int32_t* colsq) noexcept {
-    switch (radius) {
-      case 1:
-        return windowSumsRows<1>(row0, stride, rows, x_begin, x_end, sum, sum_stride, sumsq,
-                                 sq_stride, col, colsq);
-      case 2:
-        return windowSumsRows<2>(row0, stride, rows, x_begin, x_end, sum, sum_stride, sumsq,
-                                 sq_stride, col, colsq);
-      case 3:
-        return windowSumsRows<3>(row0, stride, rows, x_begin, x_end, sum, sum_stride, sumsq,
-                                 sq_stride, col, colsq);
-      case 4:
-        return windowSumsRows<4>(row0, stride, rows, x_begin, x_end, sum, sum_stride, sumsq,
-                                 sq_stride, col, colsq);
-      case 5:
-        return windowSumsRows<5>(row0, stride, rows, x_begin, x_end, sum, sum_stride, sumsq,
-                                 sq_stride, col, colsq);
-      default:
-        return windowSumsRows<6>(row0, stride, rows, x_begin, x_end, sum, sum_stride, sumsq,
-                                 sq_stride, col, colsq);
-    }
+    withRadius(radius, [&](auto h) {
+      windowSumsRows<decltype(h)::value>(row0, stride, rows, x_begin, x_end, sum, sum_stride, sumsq,
+                                         sq_stride, col, colsq);
+    });
   }
 
   /// windowSumsRow with a run-time radius 1..6.
   static void windowSums(int radius, const std::uint8_t* row, std::ptrdiff_t stride, int x_begin,
                          int x_end, std::int32_t* sum, std::int32_t* sumsq, std::int32_t* col,
                          std::int32_t* colsq) noexcept {
-    switch (radius) {
-      case 1:
-        return windowSumsRow<1>(row, stride, x_begin, x_end, sum, sumsq, col, colsq);
-      case 2:
-        return windowSumsRow<2>(row, stride, x_begin, x_end, sum, sumsq, col, colsq);
-      case 3:
-        return windowSumsRow<3>(row, stride, x_begin, x_end, sum, sumsq, col, colsq);
-      case 4:
-        return windowSumsRow<4>(row, stride, x_begin, x_end, sum, sumsq, col, colsq);
-      case 5:
-        return windowSumsRow<5>(row, stride, x_begin, x_end, sum, sumsq, col, colsq);
-      default:
-        return windowSumsRow<6>(row, stride, x_begin, x_end, sum, sumsq, col, colsq);
-    }
+    withRadius(radius, [&](auto h) {
+      windowSumsRow<decltype(h)::value>(row, stride, x_begin, x_end, sum, sumsq, col, colsq);
+    });
   }
 
   // -------------------------------------------------------------------------------------------
@@ -231,19 +224,18 @@ struct ZssdKernels<F6D_ZSSD_ISA> {
 
   /// @brief Costs of a block for d in [a.dlo, a.dhi] (see ZssdBlockArgs), window radius 1..6.
   static void blockCosts(const ZssdBlockArgs& a, int radius) noexcept {
-    switch (radius) {
-      case 1:
-        return blockCostsH<1>(a);
-      case 2:
-        return blockCostsH<2>(a);
-      case 3:
-        return blockCostsH<3>(a);
-      case 4:
-        return blockCostsH<4>(a);
-      case 5:
-        return blockCostsH<5>(a);
-      default:
-        return blockCostsH<6>(a);
+    withRadius(radius, [&](auto h) { blockCostsH<decltype(h)::value>(a); });
+  }
+
+  /// @brief blockCosts for every d of the runs [runs[k].lo, runs[k].hi], k < num_runs: the
+  /// costs of d at costs + (d - d_base) * a.out_d (a.dlo, a.dhi and a.out are set here).
+  static void blockCostsRuns(ZssdBlockArgs a, const ZssdRun* runs, int num_runs,
+                             std::int32_t* costs, int d_base, int radius) noexcept {
+    for (int k = 0; k < num_runs; ++k) {
+      a.dlo = runs[k].lo;
+      a.dhi = runs[k].hi;
+      a.out = costs + std::ptrdiff_t(a.dlo - d_base) * a.out_d;
+      blockCosts(a, radius);
     }
   }
 
@@ -383,7 +375,7 @@ struct ZssdKernels<F6D_ZSSD_ISA> {
   /// (zssdCostFromExact) in `out`.
   static void toCost(const std::int32_t* c, int n, float scale, std::uint16_t* out) noexcept {
     int i = 0;
-#if F6D_ZSSD_ISA_LEVEL == 3
+#if F6D_SIMD_ISA_LEVEL == 3
     {
       // maskz forms: see detail/zssd_simd.hpp (GCC 12 maybe-uninitialized false positive).
       constexpr __mmask16 all = 0xFFFF;
@@ -399,7 +391,7 @@ struct ZssdKernels<F6D_ZSSD_ISA> {
       }
     }
 #endif
-#if F6D_ZSSD_ISA_LEVEL == 2
+#if F6D_SIMD_ISA_LEVEL == 2
     {
       const __m256 s = _mm256_set1_ps(scale);
       const __m256i mx = _mm256_set1_epi32(kZssdMaxCostValue);

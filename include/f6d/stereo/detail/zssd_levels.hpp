@@ -11,6 +11,59 @@
 
 namespace f6d::stereo {
 
+namespace detail {
+
+/// Calls f(x, y) for the pixels of a w x lh level whose window of radius h does not fit
+/// vertically: the rows [0, h) and [lh - h, lh).
+template <class F>
+inline void zssdForBorderRows(int w, int lh, int h, F&& f) {
+  for (int y = 0; y < lh; ++y) {
+    if (y >= h && y < lh - h) continue;
+    for (int x = 0; x < w; ++x) f(x, y);
+  }
+}
+
+/// The block arguments of a band of a dense level: images at the block's first pixel (x0, y0),
+/// `rows` rows, window sums sl, sr of the band (column x of row yb at x + yb * sum_stride);
+/// the disparities and the output are the caller's.
+template <class Level>
+inline ZssdBlockArgs zssdBandBlockArgs(const Level& lv, int x0, int y0, int rows,
+                                       const std::int32_t* sl, const std::int32_t* sr,
+                                       std::size_t sum_stride) {
+  ZssdBlockArgs a;
+  a.left = lv.l(x0, y0);
+  a.right = lv.r(x0, y0);
+  a.left_stride = lv.left.stride();
+  a.right_stride = lv.right.stride();
+  a.sl = sl + x0;
+  a.sr = sr + x0;
+  a.sum_stride = std::ptrdiff_t(sum_stride);
+  a.rows = rows;
+  return a;
+}
+
+/// Runs body(ws, item) for every item in [0, items) on `threads` threads (parallelForRange):
+/// each thread calls setup(ws) on its workspace ws = workspace_of(t), then takes the next
+/// item until none is left. Items write disjoint results, so the result does not depend on
+/// which thread runs which item.
+template <class WorkspaceOf, class Setup, class Body>
+inline void zssdForEachItem(int items, int threads, WorkspaceOf&& workspace_of, Setup&& setup,
+                            Body&& body) {
+  std::atomic<int> next{0};
+  parallelForRange(
+      0, threads,
+      [&](int t0, int t1) {
+        for (int t = t0; t < t1; ++t) {
+          auto& ws = workspace_of(t);
+          setup(ws);
+          for (int i = next++; i < items; i = next++) body(ws, i);
+        }
+      },
+      1, threads);
+}
+
+}  // namespace detail
+
 inline void HierarchicalZssd::checkInputs(ImageView<const std::uint8_t> left,
                                           ImageView<const std::uint8_t> right,
                                           const char* who) const {

@@ -139,12 +139,7 @@ inline void HierarchicalZssd::evalRect(detail::IsaTag<F6D_ZSSD_ISA>, int l, cons
     a.rows = rows;
     a.out_row = std::ptrdiff_t(nd) * BW;
     a.out_d = BW;
-    for (int k = 0; k < nruns; ++k) {
-      a.dlo = ws.runs[std::size_t(k)].lo;
-      a.dhi = ws.runs[std::size_t(k)].hi;
-      a.out = ws.costs.data() + std::ptrdiff_t(a.dlo - lv.dmin) * BW;
-      K::blockCosts(a, h);
-    }
+    K::blockCostsRuns(a, ws.runs.data(), nruns, ws.costs.data(), lv.dmin, h);
     K::blockArgmin(ws.costs.data(), a.out_row, BW, lv.dmin, ws.runs.data(), nruns, rows, rg,
                    ws.best);
   }
