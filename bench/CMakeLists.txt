@@ -1,5 +1,5 @@
 find_package(benchmark QUIET)
-find_package(OpenCV QUIET COMPONENTS core imgproc calib3d)
+find_package(OpenCV QUIET COMPONENTS core imgproc calib3d OPTIONAL_COMPONENTS video)
 
 configure_file(${CMAKE_CURRENT_SOURCE_DIR}/bench_info.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/bench_info.hpp @ONLY)
 
@@ -30,6 +30,10 @@ if(OpenCV_FOUND)
     target_include_directories(${exe} PRIVATE ${CMAKE_CURRENT_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
     if(TARGET f6d::io)
       target_link_libraries(${exe} PRIVATE f6d::io)
+    endif()
+    if(exe STREQUAL "f6d-compare-track" AND TARGET opencv_video)
+      target_link_libraries(${exe} PRIVATE opencv_video)
+      target_compile_definitions(${exe} PRIVATE F6D_HAVE_OPENCV_VIDEO=1)
     endif()
   endforeach()
 else()
