@@ -1,6 +1,6 @@
 // f6d-demo: fisheye6d on the simulated intersection of the paper's Fig. 13.
 //
-// Stages (tracking and 6D Vision are planned after 4):
+// Stages:
 //   1. scene    - the intersection scene and the paper's default fisheye rig (f = 500 px,
 //                 b = 0.5 m, 1628 x 1236)
 //   2. render   - the stereo pair at the requested time with its ground truth, and the exact
@@ -28,8 +28,16 @@
 //                 depth standard deviation sigma_z); rig.yaml (the rig as a rig file, for
 //                 f6d-stereo --rig)
 //
+//   7. 6d       - 6D Vision (f6d::SixDVision) over the --frames frames at 25 Hz that end at
+//                 --time: features, KLT with prediction, disparities, ego-motion, a bank of
+//                 6D Kalman filters per feature, moving objects; the frame in which the crossing
+//                 car shows itself and the one in which it is detected, phantom estimates, the
+//                 time per stage; sixd.png (arrows to each feature's position in 0.5 s, red
+//                 near, green far; objects ringed, as the paper's Fig. 13) and
+//                 sixd_birdseye.png (top view of features, objects and the ego path)
+//
 // Usage: f6d-demo [--out DIR] [--time T] [--scale S] [--supersampling N] [--threads N]
-//                 [--docs DIR]
+//                 [--frames N] [--docs DIR]
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -50,6 +58,7 @@
 #if F6D_HAVE_YAML
 #include "f6d/io/rig_file.hpp"
 #endif
+#include "f6d/eval/sixd_eval.hpp"
 #include "f6d/eval/synthetic_eval.hpp"
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
@@ -57,9 +66,12 @@
 #include "f6d/sim/renderer.hpp"
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scenes.hpp"
+#include "f6d/sim/sequence.hpp"
+#include "f6d/vision/six_d_vision.hpp"
 #include "f6d/viz/colormap.hpp"
 #include "f6d/viz/disparity.hpp"
 #include "f6d/viz/draw.hpp"
+#include "f6d/viz/motion.hpp"
 
 namespace {
 
@@ -82,6 +94,7 @@ struct Options {
   double scale = 1.0;
   int supersampling = 2;
   int threads = 0;
+  int frames = 16;  // 6D Vision sequence length (0: skip the stage)
 };
 
 void usage(std::FILE* f) {
@@ -94,6 +107,8 @@ void usage(std::FILE* f) {
                "1628x400 rectified (default 1)\n"
                "  --supersampling N  N x N samples per pixel, 1..8 (default 2)\n"
                "  --threads N        worker threads (default: F6D_NUM_THREADS or all cores)\n"
+               "  --frames N         6D Vision over N frames at 25 Hz up to --time (default 16; "
+               "0: skip)\n"
                "  --docs DIR         also write half-size JPEG pictures (the ones in docs/img)\n");
 }
 
@@ -121,6 +136,8 @@ bool parseArgs(int argc, char** argv, Options& o) {
       o.scale = std::strtod(v.c_str(), &end);
     } else if (a == "--supersampling") {
       o.supersampling = static_cast<int>(std::strtol(v.c_str(), &end, 10));
+    } else if (a == "--frames") {
+      o.frames = static_cast<int>(std::strtol(v.c_str(), &end, 10));
     } else if (a == "--threads") {
       o.threads = static_cast<int>(std::strtol(v.c_str(), &end, 10));
     } else {
@@ -394,6 +411,101 @@ void stageWrite(const Rendered& r, const Rectified& rect, const Stereo& s, const
 
 }  // namespace
 
+// ---- Stage 7: 6D Vision over a sequence --------------------------------------------------------
+struct SixDConfig {
+  using Camera = f6d::Equidistant<double>;
+  using Virtual = f6d::Cylindrical<double>;
+  using Measurement = f6d::filter::CylindricalMeasurement<float>;
+  static constexpr int kBankSize = 3;
+};
+
+void stageSixD(const World& w, const Options& o) {
+  if (o.frames <= 0) return;
+  using Vision = f6d::SixDVision<SixDConfig>;
+  Vision::Params params;
+  params.rectification.size = f6d::Size{static_cast<int>(std::lround(1628 * o.scale)),
+                                        static_cast<int>(std::lround(400 * o.scale))};
+  Vision vision(w.rig, params);
+  f6d::sim::SequenceOptions so;
+  so.frame_rate = 25.0;
+  so.start_time = o.time - (o.frames - 1) / 25.0;
+  so.rectification = params.rectification;
+  so.render.supersampling = 1;
+  so.photometric = w.photometric;
+  f6d::sim::SequenceRenderer<Camera> seq(w.intersection.scene, w.rig, so);
+  f6d::sim::SequenceFrame frame;
+  f6d::SixDFrame out;
+  f6d::eval::DetectionLatency latency(static_cast<int>(400 * o.scale * o.scale));
+  std::vector<f6d::eval::ObjectEstimate> est;
+  std::vector<f6d::eval::ObjectMatch> matches;
+  std::vector<double> total, track, disparity, filter;
+  int phantoms = 0;
+  for (int k = 0; k < o.frames; ++k) {
+    seq.render(k, frame);
+    vision.process(frame.stereo.left, frame.stereo.right, frame.truth.time, nullptr, out);
+    if (k > 0) {
+      total.push_back(out.timings.total_ms);
+      track.push_back(out.timings.track_ms);
+      disparity.push_back(out.timings.disparity_ms);
+      filter.push_back(out.timings.filter_ms);
+    }
+    est.resize(out.objects.size());
+    for (std::size_t i = 0; i < est.size(); ++i)
+      est[i] = {out.objects[i].id, out.objects[i].position, out.objects[i].velocity,
+                out.objects[i].vectors};
+    matches.resize(est.size());
+    f6d::eval::scoreObjects(frame.truth, est.data(), static_cast<int>(est.size()), matches.data());
+    latency.add(frame.truth, matches.data(), static_cast<int>(matches.size()));
+    for (const auto& m : matches) phantoms += m.truth_index < 0;
+  }
+  const auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  const auto car = w.intersection.crossing_car;
+  std::printf(
+      "[7 6d      ] %d frames at 25 Hz (t = %.2f..%.2f s): %zu features, %zu moving "
+      "objects in the last frame; crossing car shows itself in frame %d, detected in "
+      "frame %d; %d phantom estimates; per warm frame %.1f ms (track %.1f, disparity "
+      "%.1f, filters %.1f)\n",
+      o.frames, so.start_time, o.time, out.features.size(), out.objects.size(),
+      latency.firstVisible(car), latency.firstDetected(car), phantoms, median(total), median(track),
+      median(disparity), median(filter));
+  for (const auto& ob : out.objects)
+    std::printf(
+        "             object %u: %d vectors at (%.1f, %.1f, %.1f) m moving (%.1f, %.1f, "
+        "%.1f) m/s\n",
+        ob.id, ob.vectors, ob.position.x(), ob.position.y(), ob.position.z(), ob.velocity.x(),
+        ob.velocity.y(), ob.velocity.z());
+  // Pictures: arrows to the predicted position in 0.5 s (red near, green far), objects ringed;
+  // the bird's-eye view.
+  f6d::Image<f6d::Rgb8> pic = f6d::viz::greyToRgb(out.left.view());
+  for (const f6d::SixDFeature& f : out.features) {
+    if (f.updates < 3) continue;
+    const Eigen::Vector3f p = f.state.head<3>();
+    const Eigen::Vector3f q = p + 0.5f * f.state.tail<3>();
+    Eigen::Vector2f a, b;
+    if (!vision.measurement().toImage(p, a) || !vision.measurement().toImage(q, b)) continue;
+    f6d::viz::drawArrow(pic.view(), a.x(), a.y(), b.x(), b.y(), f6d::viz::distanceColor(p.norm()));
+  }
+  f6d::viz::BirdsEyeView top(600, 600, 10.0);
+  for (const f6d::SixDFeature& f : out.features)
+    if (f.updates >= 3) top.point(f.state.head<3>().cast<double>(), f6d::Rgb8{110, 110, 120});
+  for (const auto& ob : out.objects) {
+    Eigen::Vector2f a;
+    if (vision.measurement().toImage(ob.position, a))
+      f6d::viz::drawCircle(pic.view(), a.x(), a.y(), 18, f6d::viz::colors::kCyan);
+    top.box(ob.position.cast<double>(), 1.0, 1.0, f6d::viz::colors::kCyan);
+    top.arrow(ob.position.cast<double>(), ob.velocity.cast<double>(), 0.5,
+              f6d::viz::colors::kYellow);
+  }
+  top.egoPath(frame.truth.speed, frame.truth.yaw_rate, 3.0, f6d::viz::colors::kWhite);
+  std::filesystem::create_directories(o.out);
+  f6d::io::writeImage(o.out + "/sixd.png", pic.view());
+  f6d::io::writeImage(o.out + "/sixd_birdseye.png", top.image().view());
+}
+
 int main(int argc, char** argv) {
   Options o;
   if (!parseArgs(argc, argv, o)) {
@@ -409,6 +521,7 @@ int main(int argc, char** argv) {
     const Stereo s = stageStereo(rect, r);
     stageAccuracy(w, r, rect, s);
     stageWrite(r, rect, s, o);
+    stageSixD(w, o);
     std::printf("f6d-demo: done in %.2f s\n", secondsSince(t0));
   } catch (const f6d::Error& e) {
     std::fprintf(stderr, "f6d-demo: %s\n", e.what());

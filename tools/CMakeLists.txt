@@ -24,3 +24,10 @@ if(F6D_BUILD_TESTS AND TARGET f6d-stereo AND TARGET f6d-eval-stereo AND TARGET f
     set_tests_properties(tool_f6d_stereo_${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
   endforeach()
 endif()
+
+if(F6D_BUILD_TESTS AND TARGET f6d-track AND TARGET f6d-demo)
+  add_test(NAME tool_f6d_track
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/tools/track_tool.sh
+                   $<TARGET_FILE_DIR:f6d-track> ${CMAKE_CURRENT_BINARY_DIR}/test-track)
+  set_tests_properties(tool_f6d_track PROPERTIES TIMEOUT 600)
+endif()

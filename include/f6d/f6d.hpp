@@ -50,6 +50,14 @@
 #include "f6d/pipeline/stereo_pipeline.hpp"
 #include "f6d/pipeline/triangulation.hpp"
 
+#include "f6d/filter/filter_bank.hpp"
+#include "f6d/filter/measurement.hpp"
+#include "f6d/motion/ego_motion.hpp"
+#include "f6d/objects/clustering.hpp"
+#include "f6d/track/features.hpp"
+#include "f6d/track/klt.hpp"
+#include "f6d/vision/six_d_vision.hpp"
+
 #include "f6d/eval/disparity_eval.hpp"
 
 #include "f6d/io/cloud_ply.hpp"
@@ -58,3 +66,4 @@
 #include "f6d/viz/colormap.hpp"
 #include "f6d/viz/disparity.hpp"
 #include "f6d/viz/draw.hpp"
+#include "f6d/viz/motion.hpp"
