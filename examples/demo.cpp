@@ -449,10 +449,7 @@ void stageSixD(const World& w, const Options& o) {
       disparity.push_back(out.timings.disparity_ms);
       filter.push_back(out.timings.filter_ms);
     }
-    est.resize(out.objects.size());
-    for (std::size_t i = 0; i < est.size(); ++i)
-      est[i] = {out.objects[i].id, out.objects[i].position, out.objects[i].velocity,
-                out.objects[i].vectors};
+    f6d::eval::toObjectEstimates(out.objects, est);
     matches.resize(est.size());
     f6d::eval::scoreObjects(frame.truth, est.data(), static_cast<int>(est.size()), matches.data());
     latency.add(frame.truth, matches.data(), static_cast<int>(matches.size()));
@@ -481,25 +478,12 @@ void stageSixD(const World& w, const Options& o) {
   // Pictures: arrows to the predicted position in 0.5 s (red near, green far), objects ringed;
   // the bird's-eye view.
   f6d::Image<f6d::Rgb8> pic = f6d::viz::greyToRgb(out.left.view());
-  for (const f6d::SixDFeature& f : out.features) {
-    if (f.updates < 3) continue;
-    const Eigen::Vector3f p = f.state.head<3>();
-    const Eigen::Vector3f q = p + 0.5f * f.state.tail<3>();
-    Eigen::Vector2f a, b;
-    if (!vision.measurement().toImage(p, a) || !vision.measurement().toImage(q, b)) continue;
-    f6d::viz::drawArrow(pic.view(), a.x(), a.y(), b.x(), b.y(), f6d::viz::distanceColor(p.norm()));
-  }
+  f6d::viz::drawMotionArrows(pic.view(), vision.measurement(), out.features);
+  f6d::viz::drawObjectRings(pic.view(), vision.measurement(), out.objects);
   f6d::viz::BirdsEyeView top(600, 600, 10.0);
   for (const f6d::SixDFeature& f : out.features)
     if (f.updates >= 3) top.point(f.state.head<3>().cast<double>(), f6d::Rgb8{110, 110, 120});
-  for (const auto& ob : out.objects) {
-    Eigen::Vector2f a;
-    if (vision.measurement().toImage(ob.position, a))
-      f6d::viz::drawCircle(pic.view(), a.x(), a.y(), 18, f6d::viz::colors::kCyan);
-    top.box(ob.position.cast<double>(), 1.0, 1.0, f6d::viz::colors::kCyan);
-    top.arrow(ob.position.cast<double>(), ob.velocity.cast<double>(), 0.5,
-              f6d::viz::colors::kYellow);
-  }
+  top.objects(out.objects);
   top.egoPath(frame.truth.speed, frame.truth.yaw_rate, 3.0, f6d::viz::colors::kWhite);
   std::filesystem::create_directories(o.out);
   f6d::io::writeImage(o.out + "/sixd.png", pic.view());

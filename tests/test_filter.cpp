@@ -19,33 +19,13 @@
 #include <Eigen/Dense>
 #include <catch2/catch.hpp>
 
+#include "alloc_counting.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/filter/filter_bank.hpp"
 #include "f6d/filter/measurement.hpp"
 #include "f6d/rectify/rectification.hpp"
 #include "f6d/sim/rig.hpp"
 #include "test_support.hpp"
-
-// Every allocation of this test executable is counted (the per-frame calls must not allocate).
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-// GCC 12 reports free() of what the replaced operator new returned as a mismatch wherever it
-// inlines the pair, so the warning is off for this file.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
 
 namespace {
 
@@ -846,12 +826,11 @@ TEST_CASE("Filter bank: predict and update do not allocate after reserve", "[fil
   }
   bank.predict(I, 0.04f);  // warm-up: the thread pool
   bank.update(slots.data(), zs.data(), n);
-  const long before = g_allocations.load();
-  for (int frame = 0; frame < 5; ++frame) {
-    bank.predict(I, 0.04f);
-    bank.update(slots.data(), zs.data(), n - frame);
-  }
-  const long after = g_allocations.load();
-  CHECK(after == before);
+  CHECK(f6d::test::countAllocations([&] {
+          for (int frame = 0; frame < 5; ++frame) {
+            bank.predict(I, 0.04f);
+            bank.update(slots.data(), zs.data(), n - frame);
+          }
+        }) == 0);
   CHECK(bank.updates(0) == 6);
 }

@@ -17,6 +17,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "alloc_counting.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/eval/synthetic_eval.hpp"
 #include "f6d/io/cloud_ply.hpp"
@@ -28,123 +29,6 @@
 #include "f6d/stereo/cost/mutual_information.hpp"
 #include "f6d/viz/draw.hpp"
 #include "test_support.hpp"
-
-// ---------------------------------------------------------------------------------------------
-// Allocation counting. Counting is off except inside the windows the tests open; the
-// replacements forward to the normal allocator.
-// ---------------------------------------------------------------------------------------------
-namespace {
-std::atomic<long> g_allocations{0};
-std::atomic<bool> g_counting{false};
-inline void countAllocation() {
-  if (g_counting.load(std::memory_order_relaxed))
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-}
-void* allocateOrThrow(std::size_t n) {
-  countAllocation();
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* allocateAlignedOrThrow(std::size_t n, std::size_t a) {
-  countAllocation();
-  const std::size_t r = (std::max<std::size_t>(n, 1) + a - 1) / a * a;
-  if (void* p = std::aligned_alloc(a, r)) return p;
-  throw std::bad_alloc();
-}
-}  // namespace
-
-void* operator new(std::size_t n) {
-  return allocateOrThrow(n);
-}
-void* operator new[](std::size_t n) {
-  return allocateOrThrow(n);
-}
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  countAllocation();
-  return std::malloc(n ? n : 1);
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  countAllocation();
-  return std::malloc(n ? n : 1);
-}
-void* operator new(std::size_t n, std::align_val_t a) {
-  return allocateAlignedOrThrow(n, std::size_t(a));
-}
-void* operator new[](std::size_t n, std::align_val_t a) {
-  return allocateAlignedOrThrow(n, std::size_t(a));
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
-  std::free(p);
-}
-
-// The C allocation functions too (f6d::AlignedBuffer and Image use std::aligned_alloc), by
-// interposing them over glibc's; not under sanitizers, which own these symbols.
-#if defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || \
-    __has_feature(memory_sanitizer)
-#define F6D_TEST_SANITIZED 1
-#endif
-#endif
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-#define F6D_TEST_SANITIZED 1
-#endif
-#if defined(__GLIBC__) && !defined(F6D_TEST_SANITIZED)
-#define F6D_TEST_COUNTS_MALLOC 1
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void* malloc(std::size_t n) noexcept {
-  countAllocation();
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t a, std::size_t b) noexcept {
-  countAllocation();
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, std::size_t n) noexcept {
-  countAllocation();
-  return __libc_realloc(p, n);
-}
-void* aligned_alloc(std::size_t a, std::size_t n) noexcept {
-  countAllocation();
-  return __libc_memalign(a, n);
-}
-void* memalign(std::size_t a, std::size_t n) noexcept {
-  countAllocation();
-  return __libc_memalign(a, n);
-}
-int posix_memalign(void** p, std::size_t a, std::size_t n) noexcept {
-  countAllocation();
-  *p = __libc_memalign(a, n);
-  return *p ? 0 : ENOMEM;
-}
-}
-#else
-#define F6D_TEST_COUNTS_MALLOC 0
-#endif
 
 namespace {
 
@@ -170,16 +54,6 @@ using ShearConfig = CylinderConfig<f6d::presets::RoadShearedCensusSgm8>;  // roa
 using WarpConfig = CylinderConfig<f6d::presets::RoadCensusSgm8>;  // census shifted by the road
 using MiWarpConfig = CylinderConfig<f6d::RoadAligned<MiSgm>>;     // right image warped
 using PriorConfig = f6d::presets::CylindricalRoadSgm;             // two passes, road favoured
-
-/// Allocations made by f().
-template <class F>
-long countAllocations(F&& f) {
-  const long before = g_allocations.load();
-  g_counting.store(true);
-  f();
-  g_counting.store(false);
-  return g_allocations.load() - before;
-}
 
 f6d::StereoRig<Fisheye> smallRig() {
   f6d::sim::DefaultRigOptions o;
@@ -599,16 +473,17 @@ TEST_CASE("no allocation per frame (SGM, ZSSD, planar)") {
   auto run = [&](auto& pipe) {
     f6d::StereoFrameResult res;
     pipe.process(f.frame.left, f.frame.right, res);  // first frame: workspaces grow
-    const long n = countAllocations([&] {
+    const long n = f6d::test::countAllocations([&] {
       pipe.process(f.frame2.left, f.frame2.right, res);
       pipe.process(f.frame.left, f.frame.right, res);
     });
     CHECK(res.frame == 2);
     CHECK(res.cloud.size() > 0);
-    const long own = countAllocations([&] {
+    const long own = f6d::test::countAllocations([&] {
       pipe.process(f.frame2.left, f.frame2.right);  // the pipeline's own result...
     });
-    const long own2 = countAllocations([&] { pipe.process(f.frame.left, f.frame.right); });
+    const long own2 =
+        f6d::test::countAllocations([&] { pipe.process(f.frame.left, f.frame.right); });
     CHECK(own2 == 0);  // ... allocates on its first use only
     (void)own;
     return n;
@@ -645,12 +520,12 @@ TEST_CASE("no allocation per frame (SGM, ZSSD, planar)") {
     CHECK(run(pipe) == 0);
   }
   // The counter does count.
-  CHECK(countAllocations([] {
+  CHECK(f6d::test::countAllocations([] {
           std::vector<int> v(100);
           (void)v;
         }) >= 1);
 #if F6D_TEST_COUNTS_MALLOC
-  CHECK(countAllocations([] {
+  CHECK(f6d::test::countAllocations([] {
           f6d::Image<std::uint8_t> im(64, 64);
           (void)im;
         }) >= 1);

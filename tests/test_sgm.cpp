@@ -11,6 +11,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "alloc_counting.hpp"
 #include "f6d/camera/rectified_stereo.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/stereo/cost/census.hpp"
@@ -24,56 +25,6 @@
 using namespace f6d;
 using namespace f6d::stereo;
 using f6d::test::StereoScene;
-
-// Counting global allocation functions (this test executable only): the matcher must not
-// allocate per frame once it has seen the size and the range.
-namespace {
-std::atomic<long> g_allocations{0};
-}
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-// GCC 12 flags free() in a replaced operator delete as "mismatched" after inlining std::allocator.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  ++g_allocations;
-  return std::malloc(n == 0 ? 1 : n);
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  ++g_allocations;
-  return std::malloc(n == 0 ? 1 : n);
-}
-void operator delete(void* p, const std::nothrow_t&) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, const std::nothrow_t&) noexcept {
-  std::free(p);
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
 
 namespace {
 
@@ -522,12 +473,12 @@ TEST_CASE("SGM allocates nothing per frame (1 and 2 threads, all post-processing
     DisparityImage d;
     sgm.compute(sc.left, sc.right, range, d);
     mi.compute(sc.left, sc.right, range, d);
-    const long before = g_allocations.load();
-    for (int i = 0; i < 3; ++i) {
-      sgm.compute(sc.left, sc.right, range, d);
-      mi.compute(sc.left, sc.right, range, d);
-    }
-    CHECK(g_allocations.load() == before);
+    CHECK(f6d::test::countAllocations([&] {
+            for (int i = 0; i < 3; ++i) {
+              sgm.compute(sc.left, sc.right, range, d);
+              mi.compute(sc.left, sc.right, range, d);
+            }
+          }) == 0);
   }
   setNumThreads(saved);
 }

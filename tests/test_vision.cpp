@@ -1,7 +1,8 @@
 // SixDVision<Config> (f6d/vision/six_d_vision.hpp) on short rendered sequences of the
 // intersection, scored against the renderer's exact ground truth (f6d/eval/sixd_eval.hpp):
 // the crossing car found within a few frames of showing itself, no phantom objects, static
-// features at rest over ground, identical results for any thread count, clear errors.
+// features at rest over ground, identical results for any thread count, no allocation per
+// frame once warm, clear errors.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -9,6 +10,7 @@
 #include <limits>
 #include <vector>
 
+#include "alloc_counting.hpp"
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/eval/sixd_eval.hpp"
@@ -79,26 +81,14 @@ RunResult run(const f6d::sim::Scene& scene, const Setup& s, int frames, bool odo
                    odometry ? &odo : nullptr, out);
     r.features.push_back(out.features);
     r.objects.push_back(out.objects);
-    est.resize(out.features.size());
-    for (std::size_t i = 0; i < est.size(); ++i) {
-      est[i].pixel = out.features[i].pixel;
-      est[i].state = out.features[i].state;
-      est[i].covariance = out.features[i].covariance;
-      est[i].updates = out.features[i].updates;
-    }
+    f6d::eval::toFeatureEstimates(out.features, est);
     scores.resize(est.size());
     f6d::eval::scoreFeatures(frame.rectified_gt, seq.T_vehicle_rect(), est.data(), int(est.size()),
                              scores.data());
     for (const auto& sc : scores)
       if (sc.valid && !sc.moving && sc.updates >= 10 && sc.range <= 25.f)
         r.static_scores.push_back(sc);
-    oest.resize(out.objects.size());
-    for (std::size_t i = 0; i < oest.size(); ++i) {
-      oest[i].id = out.objects[i].id;
-      oest[i].position = out.objects[i].position;
-      oest[i].velocity = out.objects[i].velocity;
-      oest[i].vectors = out.objects[i].vectors;
-    }
+    f6d::eval::toObjectEstimates(out.objects, oest);
     matches.resize(oest.size());
     f6d::eval::scoreObjects(frame.truth, oest.data(), int(oest.size()), matches.data());
     r.latency.add(frame.truth, matches.data(), int(matches.size()));
@@ -188,6 +178,29 @@ TEST_CASE("SixDVision gives identical results for 1, 2 and 3 threads", "[vision]
       }
       REQUIRE(runs[0].objects[f].size() == runs[k].objects[f].size());
     }
+  }
+}
+
+TEST_CASE("SixDVision does not allocate per frame once its workspaces are warm", "[vision]") {
+  const auto is = f6d::sim::intersectionScene();
+  Setup s = halfScale(0.9);
+  s.params.detector.max_features = 800;
+  Vision vision(s.rig, s.params);
+  f6d::sim::SequenceRenderer<Camera> seq(is.scene, s.rig, s.seq);
+  std::vector<f6d::sim::SequenceFrame> frames(8);
+  for (int k = 0; k < 8; ++k) seq.render(k, frames[std::size_t(k)]);
+  f6d::SixDFrame out;
+  const auto step = [&](int k) {
+    const auto& f = frames[std::size_t(k)];
+    const f6d::Odometry odo{f.truth.speed, f.truth.yaw_rate};
+    vision.process(f.stereo.left, f.stereo.right, f.truth.time, &odo, out);
+  };
+  for (int k = 0; k < 4; ++k) step(k);  // the workspaces grow to their size
+  for (int k = 4; k < 8; ++k) {
+    const long n = f6d::test::countAllocations([&] { step(k); });
+    INFO("frame " << k << ": " << out.features.size() << " features, " << out.objects.size()
+                  << " objects");
+    CHECK(n == 0);
   }
 }
 

@@ -240,14 +240,7 @@ int run(const Options& o, const char* name) {
       ego_trans.push_back(et);
     }
     // Features.
-    est.resize(out.features.size());
-    for (std::size_t i = 0; i < est.size(); ++i) {
-      const SixDFeature& f = out.features[i];
-      est[i].pixel = f.pixel;
-      est[i].state = f.state;
-      est[i].covariance = f.covariance;
-      est[i].updates = f.updates;
-    }
+    eval::toFeatureEstimates(out.features, est);
     scores.resize(est.size());
     eval::scoreFeatures(frame.rectified_gt, seq.T_vehicle_rect(), est.data(), int(est.size()),
                         scores.data());
@@ -258,13 +251,7 @@ int run(const Options& o, const char* name) {
       if (s.updates >= 10) nees10.push_back(s);
     }
     // Objects.
-    oest.resize(out.objects.size());
-    for (std::size_t i = 0; i < oest.size(); ++i) {
-      oest[i].id = out.objects[i].id;
-      oest[i].position = out.objects[i].position;
-      oest[i].velocity = out.objects[i].velocity;
-      oest[i].vectors = out.objects[i].vectors;
-    }
+    eval::toObjectEstimates(out.objects, oest);
     matches.resize(oest.size());
     eval::scoreObjects(frame.truth, oest.data(), int(oest.size()), matches.data());
     latency.add(frame.truth, matches.data(), int(matches.size()));
@@ -307,19 +294,8 @@ int run(const Options& o, const char* name) {
     }
     if (!o.out.empty()) {
       Image<Rgb8> pic = viz::greyToRgb(out.left.view());
-      for (const SixDFeature& f : out.features) {
-        if (f.updates < 3) continue;
-        const Eigen::Vector3f p = f.state.template head<3>();
-        const Eigen::Vector3f q = p + 0.5f * f.state.template tail<3>();
-        Eigen::Vector2f a, b;
-        if (!vision.measurement().toImage(p, a) || !vision.measurement().toImage(q, b)) continue;
-        viz::drawArrow(pic.view(), a.x(), a.y(), b.x(), b.y(), viz::distanceColor(p.norm()), 4.0);
-      }
-      for (const auto& ob : out.objects) {
-        Eigen::Vector2f a;
-        if (vision.measurement().toImage(ob.position, a))
-          viz::drawCircle(pic.view(), a.x(), a.y(), 18, viz::colors::kCyan);
-      }
+      viz::drawMotionArrows(pic.view(), vision.measurement(), out.features);
+      viz::drawObjectRings(pic.view(), vision.measurement(), out.objects);
       char buf[64];
       std::snprintf(buf, sizeof buf, "%s_%03d.png", name, k);
       io::writeImage((std::filesystem::path(o.out) / buf).string(), pic.view());

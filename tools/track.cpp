@@ -190,7 +190,6 @@ double finiteOr(double v, double alt) {
   return std::isfinite(v) ? v : alt;
 }
 
-template <class Vision>
 void writeFeatures(const std::string& path, const SixDFrame& f) {
   AtomicFileWriter w(path, false);
   std::ostream& o = w.stream();
@@ -212,21 +211,8 @@ template <class Vision>
 void writePictures(const Vision& vision, const SixDFrame& f, const std::string& dir, std::size_t k,
                    const Odometry* odo) {
   Image<Rgb8> pic = viz::greyToRgb(f.left.view());
-  const auto& model = vision.measurement();
-  for (const SixDFeature& s : f.features) {
-    if (s.updates < 3) continue;
-    const Eigen::Vector3f p = s.state.template head<3>();
-    const Eigen::Vector3f q = p + 0.5f * s.state.template tail<3>();
-    Eigen::Vector2f a, b;
-    if (!model.toImage(p, a) || !model.toImage(q, b)) continue;
-    const Rgb8 c = viz::distanceColor(p.norm());
-    viz::drawArrow(pic.view(), a.x(), a.y(), b.x(), b.y(), c, 4.0);
-  }
-  for (const auto& ob : f.objects) {
-    Eigen::Vector2f a;
-    if (!model.toImage(ob.position, a)) continue;
-    viz::drawCircle(pic.view(), a.x(), a.y(), 18, viz::colors::kCyan);
-  }
+  viz::drawMotionArrows(pic.view(), vision.measurement(), f.features);
+  viz::drawObjectRings(pic.view(), vision.measurement(), f.objects);
   io::writeImage(numbered(dir, "frame", k, "png"), pic.view());
 
   viz::BirdsEyeView top(600, 600, 10.0);
@@ -236,11 +222,7 @@ void writePictures(const Vision& vision, const SixDFrame& f, const std::string& 
     const bool moving = s.state.template tail<3>().norm() > 1.0f && s.updates >= 3;
     top.point(p, moving ? viz::distanceColor(float(p.norm())) : Rgb8{110, 110, 120});
   }
-  for (const auto& ob : f.objects) {
-    top.box(ob.position.template cast<double>(), 1.0, 1.0, viz::colors::kCyan);
-    top.arrow(ob.position.template cast<double>(), ob.velocity.template cast<double>(), 0.5,
-              viz::colors::kYellow);
-  }
+  top.objects(f.objects);
   const double speed = odo ? odo->speed : 0.0;
   const double yaw = odo ? odo->yaw_rate : 0.0;
   top.egoPath(speed, yaw, 3.0, viz::colors::kWhite);
@@ -248,10 +230,9 @@ void writePictures(const Vision& vision, const SixDFrame& f, const std::string& 
 }
 
 template <class Vision>
-int run(const Options& o, const typename Vision::Camera*,
-        const StereoRig<typename Vision::Camera>& rig, const std::vector<std::string>& lefts,
-        const std::vector<std::string>& rights, const std::vector<double>& times,
-        const std::vector<Odometry>& odometry) {
+int run(const Options& o, const StereoRig<typename Vision::Camera>& rig,
+        const std::vector<std::string>& lefts, const std::vector<std::string>& rights,
+        const std::vector<double>& times, const std::vector<Odometry>& odometry) {
   typename Vision::Params params;
   params.detector.max_features = o.features;
   Vision vision(rig, params);
@@ -273,7 +254,7 @@ int run(const Options& o, const typename Vision::Camera*,
     vision.process(l, r, times[k], odo, frame);
     total_ms += frame.timings.total_ms;
     frame_ms.push_back(frame.timings.total_ms);
-    writeFeatures<Vision>(numbered(o.out, "features", k, "csv"), frame);
+    writeFeatures(numbered(o.out, "features", k, "csv"), frame);
     if (o.pictures > 0 && k % std::size_t(o.pictures) == 0)
       writePictures(vision, frame, o.out, k, odo);
     json << (k ? "," : "") << "\n    {\"index\": " << k << ", \"time\": " << times[k]
@@ -357,9 +338,9 @@ int main(int argc, char** argv) {
           using Camera = std::decay_t<decltype(rig.left)>;
           if (o.measurement == "virtual-pinhole")
             return run<SixDVision<TrackConfig<Camera, filter::VirtualPinholeMeasurement<float>>>>(
-                o, static_cast<const Camera*>(nullptr), rig, lefts, rights, times, odometry);
+                o, rig, lefts, rights, times, odometry);
           return run<SixDVision<TrackConfig<Camera, filter::CylindricalMeasurement<float>>>>(
-              o, static_cast<const Camera*>(nullptr), rig, lefts, rights, times, odometry);
+              o, rig, lefts, rights, times, odometry);
         },
         any);
   } catch (const Error& e) {

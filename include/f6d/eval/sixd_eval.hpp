@@ -44,6 +44,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <iterator>
 #include <limits>
 #include <vector>
 
@@ -65,6 +66,15 @@ struct FeatureEstimate {
   Eigen::Matrix<float, 6, 6> covariance = Eigen::Matrix<float, 6, 6>::Identity();
   int updates = 0;  ///< measurement updates of the filter so far
 };
+
+/// The estimates of a range of features with `pixel`, `state`, `covariance` and `updates` (e.g.
+/// f6d::SixDFrame::features) into `out` (resized; its memory reused).
+template <class Features>
+void toFeatureEstimates(const Features& features, std::vector<FeatureEstimate>& out) {
+  out.resize(static_cast<std::size_t>(std::distance(std::begin(features), std::end(features))));
+  std::size_t i = 0;
+  for (const auto& f : features) out[i++] = {f.pixel, f.state, f.covariance, f.updates};
+}
 
 /// The score of one feature (see the file comment; errors are NaN where !valid).
 struct FeatureScore {
@@ -179,6 +189,15 @@ struct ObjectEstimate {
   Eigen::Vector3f velocity = Eigen::Vector3f::Zero();  ///< over ground, m/s
   int vectors = 0;                                     ///< 6D vectors in the cluster
 };
+
+/// The estimates of a range of objects with `id`, `position`, `velocity` and `vectors` (e.g.
+/// f6d::SixDFrame::objects) into `out` (resized; its memory reused).
+template <class Objects>
+void toObjectEstimates(const Objects& objects, std::vector<ObjectEstimate>& out) {
+  out.resize(static_cast<std::size_t>(std::distance(std::begin(objects), std::end(objects))));
+  std::size_t i = 0;
+  for (const auto& o : objects) out[i++] = {o.id, o.position, o.velocity, o.vectors};
+}
 
 /// The match of one ObjectEstimate (errors NaN for a phantom).
 struct ObjectMatch {

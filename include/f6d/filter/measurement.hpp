@@ -160,6 +160,13 @@ Eigen::Isometry3d rectFromVehicle(const Map& map) {
   return map.T_vehicle_rect().inverse(Eigen::Isometry);
 }
 
+/// The rectified geometry g (PinholeStereo or CylindricalStereo of any scalar) as Geometry.
+template <class Geometry, class G>
+Geometry geometryAs(const G& g) {
+  using S = typename Geometry::Scalar;
+  return Geometry(S(g.fu()), S(g.fv()), S(g.cu()), S(g.cv()), S(g.baseline()));
+}
+
 }  // namespace detail
 
 /// @brief Pinhole rectified pair, paper Eq. 4, constant (u, v, d) noise.
@@ -188,9 +195,7 @@ class PinholeMeasurement : public detail::MeasurementBase<Scalar_> {
                   "PinholeMeasurement needs pinhole rectified images (RectificationMap<Camera, "
                   "Pinhole<S>>); use VirtualPinholeMeasurement or CylindricalMeasurement for "
                   "cylindrical ones");
-    const auto g = map.geometry();
-    return PinholeMeasurement(Geometry(Scalar(g.fu()), Scalar(g.fv()), Scalar(g.cu()),
-                                       Scalar(g.cv()), Scalar(g.baseline())),
+    return PinholeMeasurement(detail::geometryAs<Geometry>(map.geometry()),
                               detail::rectFromVehicle(map).template cast<Scalar>(), noise);
   }
 
@@ -251,9 +256,7 @@ class VirtualPinholeMeasurement : public detail::MeasurementBase<Scalar_> {
                   "VirtualPinholeMeasurement needs cylindrical rectified images "
                   "(RectificationMap<Camera, Cylindrical<S>>); use PinholeMeasurement for "
                   "pinhole ones");
-    const auto g = map.geometry();
-    return VirtualPinholeMeasurement(Geometry(Scalar(g.fu()), Scalar(g.fv()), Scalar(g.cu()),
-                                              Scalar(g.cv()), Scalar(g.baseline())),
+    return VirtualPinholeMeasurement(detail::geometryAs<Geometry>(map.geometry()),
                                      detail::rectFromVehicle(map).template cast<Scalar>(), noise);
   }
 
@@ -315,9 +318,7 @@ class CylindricalMeasurement : public detail::MeasurementBase<Scalar_> {
                   "CylindricalMeasurement needs cylindrical rectified images "
                   "(RectificationMap<Camera, Cylindrical<S>>); use PinholeMeasurement for "
                   "pinhole ones");
-    const auto g = map.geometry();
-    return CylindricalMeasurement(Geometry(Scalar(g.fu()), Scalar(g.fv()), Scalar(g.cu()),
-                                           Scalar(g.cv()), Scalar(g.baseline())),
+    return CylindricalMeasurement(detail::geometryAs<Geometry>(map.geometry()),
                                   detail::rectFromVehicle(map).template cast<Scalar>(), noise);
   }
 

@@ -695,6 +695,24 @@ class EgoMotionEstimator {
   }
 
   /// Copies the upper triangle of N to the lower one.
+  /// Sums the per-chunk normal matrices, gradients and counts (chunk order: the same result for
+  /// any thread count); returns the count.
+  static int sumChunks(int chunks, const std::array<Mat66, kMaxChunks>& Ns,
+                       const std::array<Vec6, kMaxChunks>& gs,
+                       const std::array<int, kMaxChunks>& counts, Mat66& N, Vec6& g) {
+    N.setZero();
+    g.setZero();
+    int total = 0;
+    for (int c = 0; c < chunks; ++c) {
+      const auto k = static_cast<std::size_t>(c);
+      N += Ns[k];
+      g += gs[k];
+      total += counts[k];
+    }
+    symmetrize(N);
+    return total;
+  }
+
   static void symmetrize(Mat66& N) {
     for (int r = 1; r < 6; ++r)
       for (int c = 0; c < r; ++c) N(r, c) = N(c, r);
@@ -759,17 +777,7 @@ class EgoMotionEstimator {
         counts[static_cast<std::size_t>(k)] = c;
       }
     });
-    N.setZero();
-    g.setZero();
-    int total = 0;
-    for (int c = 0; c < chunks; ++c) {
-      const auto k = static_cast<std::size_t>(c);
-      N += Ns[k];
-      g += gs[k];
-      total += counts[k];
-    }
-    symmetrize(N);
-    return total;
+    return sumChunks(chunks, Ns, gs, counts, N, g);
   }
 
   /// Linearisation at T: per point the weight W = S^-1 and H^T W (flag_ = 1; 0 where the point
@@ -793,17 +801,7 @@ class EgoMotionEstimator {
                   z_curr, Ns[static_cast<std::size_t>(k)], gs[static_cast<std::size_t>(k)],
                   counts[static_cast<std::size_t>(k)]);
     });
-    N.setZero();
-    g.setZero();
-    int total = 0;
-    for (int c = 0; c < chunks; ++c) {
-      const auto k = static_cast<std::size_t>(c);
-      N += Ns[k];
-      g += gs[k];
-      total += counts[k];
-    }
-    symmetrize(N);
-    return total;
+    return sumChunks(chunks, Ns, gs, counts, N, g);
   }
 
   template <class Model>

@@ -123,8 +123,12 @@ class ShiTomasiDetector {
     // (allowed local maxima above the threshold) per block, merged in block order.
     const int y_begin = be, y_end = H - be, x_begin = be, x_end = W - be;
     const int nb = (y_end - y_begin + kBlockRows - 1) / kBlockRows;
-    if (static_cast<int>(block_cands_.size()) < nb)
-      block_cands_.resize(static_cast<std::size_t>(nb));
+    // Block b writes its candidates from row ya on (at most one per pixel), so the buffer of
+    // one key per pixel never grows once the image size has been seen.
+    const std::size_t npix = static_cast<std::size_t>(W) * static_cast<std::size_t>(H);
+    if (cands_.size() < npix) cands_.resize(npix);
+    if (block_count_.size() < static_cast<std::size_t>(nb))
+      block_count_.resize(static_cast<std::size_t>(nb));
     const ImageView<const float> R = resp_.view();
     float gmax = 0.f;
     if (mask.empty()) {
@@ -162,11 +166,12 @@ class ShiTomasiDetector {
         0, nb,
         [&](int b0, int b1) {
           for (int b = b0; b < b1; ++b) {
-            std::vector<std::uint64_t>& cands = block_cands_[static_cast<std::size_t>(b)];
-            cands.clear();
+            const int ya = y_begin + b * kBlockRows, yb = std::min(y_end, ya + kBlockRows);
+            std::uint64_t* cands =
+                cands_.data() + static_cast<std::size_t>(ya) * static_cast<std::size_t>(W);
+            std::size_t n = 0;
             std::uint8_t* flags =
                 f6d::detail::scratch<std::uint8_t, 7>(static_cast<std::size_t>(W));
-            const int ya = y_begin + b * kBlockRows, yb = std::min(y_end, ya + kBlockRows);
             for (int y = ya; y < yb; ++y) {
               const float* rp = R.row(y - 1);
               const float* rc = R.row(y);
@@ -190,16 +195,27 @@ class ShiTomasiDetector {
                 std::memcpy(&bits, &v, sizeof bits);
                 const auto idx = static_cast<std::uint32_t>(y) * static_cast<std::uint32_t>(W) +
                                  static_cast<std::uint32_t>(x);
-                cands.push_back((std::uint64_t(bits) << 32) | std::uint64_t(0xFFFFFFFFu - idx));
+                cands[n++] = (std::uint64_t(bits) << 32) | std::uint64_t(0xFFFFFFFFu - idx);
               }
             }
+            block_count_[static_cast<std::size_t>(b)] = n;
           }
         },
         1);
-    cands_.clear();
-    for (int b = 0; b < nb; ++b)
-      cands_.insert(cands_.end(), block_cands_[static_cast<std::size_t>(b)].begin(),
-                    block_cands_[static_cast<std::size_t>(b)].end());
+    // Merged in block order to the front (each block moves towards the front, never past the
+    // start of its own run).
+    std::size_t nc = 0;
+    for (int b = 0; b < nb; ++b) {
+      const std::size_t from =
+          static_cast<std::size_t>(y_begin + b * kBlockRows) * static_cast<std::size_t>(W);
+      const std::size_t n = block_count_[static_cast<std::size_t>(b)];
+      if (from != nc)
+        std::copy(cands_.begin() + static_cast<std::ptrdiff_t>(from),
+                  cands_.begin() + static_cast<std::ptrdiff_t>(from + n),
+                  cands_.begin() + static_cast<std::ptrdiff_t>(nc));
+      nc += n;
+    }
+    const auto cands_end = cands_.begin() + static_cast<std::ptrdiff_t>(nc);
     // Strongest first: the keys (response bits, then the inverted pixel index) are distinct,
     // so the order is total. Only as many are ordered as the selection consumes: a partition
     // step at a time (nth_element, then a sort of the front).
@@ -207,11 +223,10 @@ class ShiTomasiDetector {
     const auto greater = [](std::uint64_t a, std::uint64_t c) { return a > c; };
     const auto ensureSorted = [&](std::size_t j, std::size_t wanted) {
       if (j < sorted_end) return;
-      const std::size_t k =
-          std::min(cands_.size(), sorted_end + std::max<std::size_t>(4 * wanted, 4096));
+      const std::size_t k = std::min(nc, sorted_end + std::max<std::size_t>(4 * wanted, 4096));
       const auto first = cands_.begin() + static_cast<std::ptrdiff_t>(sorted_end);
       const auto mid = cands_.begin() + static_cast<std::ptrdiff_t>(k);
-      if (k < cands_.size()) std::nth_element(first, mid, cands_.end(), greater);
+      if (k < nc) std::nth_element(first, mid, cands_end, greater);
       std::sort(first, mid, greater);
       sorted_end = k;
     };
@@ -222,7 +237,7 @@ class ShiTomasiDetector {
       return 0xFFFFFFFFu - static_cast<std::uint32_t>(c & 0xFFFFFFFFu);
     };
     if (d == 0) {
-      for (std::size_t j = 0; j < cands_.size(); ++j) {
+      for (std::size_t j = 0; j < nc; ++j) {
         if (static_cast<int>(out.size()) >= limit) break;
         ensureSorted(j, static_cast<std::size_t>(limit) - out.size());
         const std::uint64_t c = cands_[j];
@@ -237,6 +252,8 @@ class ShiTomasiDetector {
     cell_head_.assign(static_cast<std::size_t>(gw) * static_cast<std::size_t>(gh), -1);
     pts_.clear();
     next_.clear();
+    pts_.reserve(n_existing + static_cast<std::size_t>(limit));
+    next_.reserve(n_existing + static_cast<std::size_t>(limit));
     const auto insert = [&](float x, float y) {
       const int cx = std::min(gw - 1, static_cast<int>(x) / d);
       const int cy = std::min(gh - 1, static_cast<int>(y) / d);
@@ -253,7 +270,7 @@ class ShiTomasiDetector {
         insert(x, y);
     }
     const float rd = static_cast<float>(d);
-    for (std::size_t j = 0; j < cands_.size(); ++j) {
+    for (std::size_t j = 0; j < nc; ++j) {
       if (static_cast<int>(out.size()) >= limit) break;
       ensureSorted(j, static_cast<std::size_t>(limit) - out.size());
       const std::uint64_t c = cands_[j];
@@ -370,9 +387,9 @@ class ShiTomasiDetector {
   detail::TrackKernelTable k_;
   Image<float> resp_;
   std::vector<std::int32_t> ws_;
-  std::vector<std::vector<std::uint64_t>> block_cands_;
+  std::vector<std::size_t> block_count_;
   std::vector<float> block_max_, row_max_;
-  std::vector<std::uint64_t> cands_;
+  std::vector<std::uint64_t> cands_;  // one key per pixel; the candidates, merged, in front
   std::vector<int> cell_head_, next_;
   std::vector<Eigen::Vector2f> pts_;
 };

@@ -364,8 +364,6 @@ class SixDVision {
     e_cprev_.reserve(n);
     e_ccurr_.reserve(n);
     e_z_.reserve(n);
-    e_slot_.reserve(n);
-    e_inlier_.reserve(n);
     vectors_.reserve(n);
     existing_.reserve(n);
   }
@@ -439,10 +437,8 @@ class SixDVision {
     if (!first) {
       ego_vision = estimateEgo(dt, ego);
       if (odometry) {
-        const motion::Motion odo = motion::motionFromOdometry(
-            odometry->speed, odometry->yaw_rate, dt, params_.options.odometry_speed_sigma,
-            params_.options.odometry_yaw_rate_sigma);
-        ego = ego_vision ? motion::fuseMotion(ego, odo) : odo;
+        // `predicted` is the odometry's motion over this frame's dt.
+        ego = ego_vision ? motion::fuseMotion(ego, predicted) : predicted;
       } else if (!ego_vision) {
         ego = have_prediction ? predicted : identityMotion(dt);
       }
@@ -639,7 +635,6 @@ class SixDVision {
 
   /// Stage 2: KLT from the previous frame with predicted seeds.
   void trackFeatures(bool have_prediction, const motion::Motion& predicted, float dt) {
-    (void)dt;
     const std::size_t n = active_.size();
     pts_prev_.resize(n);
     pts_pred_.resize(n);
@@ -759,7 +754,6 @@ class SixDVision {
     e_cprev_.clear();
     e_ccurr_.clear();
     e_z_.clear();
-    e_slot_.clear();
     const float vmax = params_.options.static_speed;
     for (const int i : active_) {
       const Slot& sl = slots_[std::size_t(i)];
@@ -776,13 +770,11 @@ class SixDVision {
       e_cprev_.push_back(Ca);
       e_ccurr_.push_back(Cb);
       e_z_.push_back(sl.z);
-      e_slot_.push_back(i);
     }
     const int n = int(e_prev_.size());
-    e_inlier_.assign(std::size_t(n), 0);
     if (n < params_.ego.min_inliers) return false;
     return ego_.estimate(model_, e_prev_.data(), e_cprev_.data(), e_curr_.data(), e_ccurr_.data(),
-                         e_z_.data(), n, double(dt), ego, e_inlier_.data());
+                         e_z_.data(), n, double(dt), ego);
   }
 
   /// Stage 5: predict every bank, initialise two-frame features, update the rest.
@@ -898,10 +890,9 @@ class SixDVision {
   std::vector<Vec2f> pts_prev_, pts_pred_, pts_next_, new_pts_, existing_;
   std::vector<track::TrackStatus> status_;
   std::vector<stereo::PointDisparity> pd_;
-  std::vector<int> upd_slots_, e_slot_;
+  std::vector<int> upd_slots_;
   std::vector<Vec3f> upd_z_, e_prev_, e_curr_, e_z_;
   std::vector<Eigen::Matrix3f> e_cprev_, e_ccurr_;
-  std::vector<std::uint8_t> e_inlier_;
   std::vector<objects::ObjectVector> vectors_;
   motion::Motion last_ego_;
   double last_time_ = 0;

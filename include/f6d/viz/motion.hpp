@@ -58,6 +58,35 @@ inline void drawDot(ImageView<Rgb8> img, double x, double y, int r, Rgb8 c, floa
     for (int u = xi - r; u <= xi + r; ++u) plot(img, u, v, c, alpha);
 }
 
+/// @brief The paper's Figs. 13-15: for every feature with at least `min_updates` filter updates,
+/// an arrow from its position to its predicted position in `horizon` seconds, coloured by its
+/// distance (distanceColor). `features`: a range of items with `state` (X, Y, Z, Vx, Vy, Vz in
+/// the vehicle frame, e.g. f6d::SixDFeature) and `updates`; `model` maps a vehicle-frame point
+/// to a pixel of `img` (`bool toImage(p, uv)`, e.g. a filter measurement model).
+template <class Model, class Features>
+void drawMotionArrows(ImageView<Rgb8> img, const Model& model, const Features& features,
+                      float horizon = 0.5f, int min_updates = 3) {
+  for (const auto& f : features) {
+    if (f.updates < min_updates) continue;
+    const Eigen::Vector3f p = f.state.template head<3>();
+    const Eigen::Vector3f q = p + horizon * f.state.template tail<3>();
+    Eigen::Vector2f a, b;
+    if (!model.toImage(p, a) || !model.toImage(q, b)) continue;
+    drawArrow(img, a.x(), a.y(), b.x(), b.y(), distanceColor(p.norm()), 4.0);
+  }
+}
+
+/// A ring of `radius` pixels around every object's position (`objects`: items with a
+/// vehicle-frame `position`, e.g. f6d::objects::TrackedObject), through `model` as above.
+template <class Model, class Objects>
+void drawObjectRings(ImageView<Rgb8> img, const Model& model, const Objects& objects,
+                     double radius = 18.0, Rgb8 color = colors::kCyan) {
+  for (const auto& o : objects) {
+    Eigen::Vector2f a;
+    if (model.toImage(o.position, a)) drawCircle(img, a.x(), a.y(), radius, color);
+  }
+}
+
 /// @brief Bird's-eye view of the scene around the ego vehicle (top view, vehicle frame).
 ///
 /// The vehicle's origin is drawn at the bottom centre, +z (forward) up, +x (left) to the
@@ -105,6 +134,16 @@ class BirdsEyeView {
   void arrow(const Eigen::Vector3d& p, const Eigen::Vector3d& v, double horizon, Rgb8 c) {
     const Eigen::Vector2d a = toPixel(p), b = toPixel(p + v * horizon);
     drawArrow(image_.view(), a.x(), a.y(), b.x(), b.y(), c, 6.0);
+  }
+  /// Every object (items with vehicle-frame `position` and `velocity`, e.g.
+  /// f6d::objects::TrackedObject) as a 2 m box with an arrow to its position in `horizon` s.
+  template <class Objects>
+  void objects(const Objects& objs, double horizon = 0.5) {
+    for (const auto& o : objs) {
+      const Eigen::Vector3d p = o.position.template cast<double>();
+      box(p, 1.0, 1.0, colors::kCyan);
+      arrow(p, o.velocity.template cast<double>(), horizon, colors::kYellow);
+    }
   }
   /// An axis-aligned box centred on p with half extents hx (x) and hz (z).
   void box(const Eigen::Vector3d& p, double hx, double hz, Rgb8 c) {

@@ -20,9 +20,9 @@ struct TrackKernels<F6D_TRACK_ISA> {
   template <class T>
   static typename T::F eigen(typename T::V sxx, typename T::V syy, typename T::V sxy,
                              typename T::F scale) noexcept {
-    const typename T::F fa = T::cvt(T::add(sxx, syy));
-    const typename T::F fd = T::cvt(T::sub(sxx, syy));
-    const typename T::F fb = T::cvt(T::add(sxy, sxy));
+    const typename T::F fa = T::cvtf(T::add(sxx, syy));
+    const typename T::F fd = T::cvtf(T::sub(sxx, syy));
+    const typename T::F fb = T::cvtf(T::add(sxy, sxy));
     const typename T::F s = T::fsqrt(T::fadd(T::fmul(fd, fd), T::fmul(fb, fb)));
     return T::fmax(T::fmul(T::fsub(fa, s), scale), T::fset1(0.f));
   }

@@ -4,10 +4,12 @@
 /// public API).
 ///
 /// `TrackSimd<Isa>` has the same static functions for every instruction set: `Scalar` has one
-/// lane, `Sse2` four, `Avx2` eight, `Avx512` sixteen. `V` holds kLanes int32 values, `F`
-/// kLanes floats. Every integer operation is exact, every float operation is one IEEE
-/// operation, and products pass through `opaque` before they are added, so that no compiler
-/// may fuse them into a multiply-add: all instantiations give bit-identical results.
+/// lane, `Sse2` four, `Avx2` eight, `Avx512` sixteen. The vector ones extend the shared int32
+/// lanes of f6d/core/detail/simd_ops.hpp (`LaneOps<I, std::int32_t>`: zero, set1, loadu /
+/// storeu, loadU8, add, sub, cvtf, fset1, fadd, fsub) by what the tracker alone needs. `V` holds
+/// kLanes int32 values, `F` kLanes floats. Every integer operation is exact, every float operation
+/// is one IEEE operation, and products pass through `opaque` before they are added, so that no
+/// compiler may fuse them into a multiply-add: all instantiations give bit-identical results.
 ///
 /// Lane semantics (all ISAs):
 /// - loadU8(p): kLanes bytes p[0 .. kLanes) zero-extended; reads nothing beyond p[kLanes - 1].
@@ -26,6 +28,7 @@
 #include <cstdint>
 #include <cstring>
 
+#include "f6d/core/detail/simd_ops.hpp"
 #include "f6d/core/simd.hpp"
 
 namespace f6d::track::detail {
@@ -73,7 +76,7 @@ struct TrackSimd<Isa::Scalar> {
   }
   static std::int64_t hsum(V a) noexcept { return a; }
 
-  static F cvt(V a) noexcept { return static_cast<float>(a); }
+  static F cvtf(V a) noexcept { return static_cast<float>(a); }
   static F fset1(float x) noexcept { return x; }
   static F fadd(F a, F b) noexcept { return a + b; }
   static F fsub(F a, F b) noexcept { return a - b; }
@@ -98,29 +101,12 @@ struct TrackSimd<Isa::Scalar> {
 
 #if F6D_HAVE_SSE2
 template <>
-struct TrackSimd<Isa::Sse2> {
-  static constexpr int kLanes = 4;
-  using V = __m128i;
-  using F = __m128;
-  static V zero() noexcept { return _mm_setzero_si128(); }
-  static V set1(std::int32_t x) noexcept { return _mm_set1_epi32(x); }
-  static V loadu(const std::int32_t* p) noexcept {
-    return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
-  }
-  static void storeu(std::int32_t* p, V v) noexcept {
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v);
-  }
+struct TrackSimd<Isa::Sse2> : f6d::detail::LaneOps<Isa::Sse2, std::int32_t> {
   static V load4(const void* p) noexcept {
     std::int32_t v;
     std::memcpy(&v, p, 4);
     return _mm_cvtsi32_si128(v);
   }
-  static V loadU8(const std::uint8_t* p) noexcept {
-    const V z = _mm_setzero_si128();
-    return _mm_unpacklo_epi16(_mm_unpacklo_epi8(load4(p), z), z);
-  }
-  static V add(V a, V b) noexcept { return _mm_add_epi32(a, b); }
-  static V sub(V a, V b) noexcept { return _mm_sub_epi32(a, b); }
   static V andv(V a, V b) noexcept { return _mm_and_si128(a, b); }
   static V orv(V a, V b) noexcept { return _mm_or_si128(a, b); }
   template <int N>
@@ -156,10 +142,6 @@ struct TrackSimd<Isa::Sse2> {
     return (std::int64_t(t[0]) + t[1]) + (std::int64_t(t[2]) + t[3]);
   }
 
-  static F cvt(V a) noexcept { return _mm_cvtepi32_ps(a); }
-  static F fset1(float x) noexcept { return _mm_set1_ps(x); }
-  static F fadd(F a, F b) noexcept { return _mm_add_ps(a, b); }
-  static F fsub(F a, F b) noexcept { return _mm_sub_ps(a, b); }
   static F fmul(F a, F b) noexcept { return opaque(_mm_mul_ps(a, b)); }
   static F fsqrt(F a) noexcept { return _mm_sqrt_ps(a); }
   static F fmax(F a, F b) noexcept { return _mm_max_ps(a, b); }
@@ -182,24 +164,10 @@ struct TrackSimd<Isa::Sse2> {
 #if F6D_HAVE_AVX2
 F6D_TARGET_AVX2_BEGIN
 template <>
-struct TrackSimd<Isa::Avx2> {
-  static constexpr int kLanes = 8;
-  using V = __m256i;
-  using F = __m256;
-  static V zero() noexcept { return _mm256_setzero_si256(); }
-  static V set1(std::int32_t x) noexcept { return _mm256_set1_epi32(x); }
-  static V loadu(const std::int32_t* p) noexcept {
-    return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
-  }
-  static void storeu(std::int32_t* p, V v) noexcept {
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v);
-  }
+struct TrackSimd<Isa::Avx2> : f6d::detail::LaneOps<Isa::Avx2, std::int32_t> {
   static __m128i load8(const void* p) noexcept {
     return _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p));
   }
-  static V loadU8(const std::uint8_t* p) noexcept { return _mm256_cvtepu8_epi32(load8(p)); }
-  static V add(V a, V b) noexcept { return _mm256_add_epi32(a, b); }
-  static V sub(V a, V b) noexcept { return _mm256_sub_epi32(a, b); }
   static V andv(V a, V b) noexcept { return _mm256_and_si256(a, b); }
   static V orv(V a, V b) noexcept { return _mm256_or_si256(a, b); }
   template <int N>
@@ -235,10 +203,6 @@ struct TrackSimd<Isa::Avx2> {
     return _mm_cvtsi128_si64(t) + _mm_cvtsi128_si64(_mm_unpackhi_epi64(t, t));
   }
 
-  static F cvt(V a) noexcept { return _mm256_cvtepi32_ps(a); }
-  static F fset1(float x) noexcept { return _mm256_set1_ps(x); }
-  static F fadd(F a, F b) noexcept { return _mm256_add_ps(a, b); }
-  static F fsub(F a, F b) noexcept { return _mm256_sub_ps(a, b); }
   static F fmul(F a, F b) noexcept { return opaque(_mm256_mul_ps(a, b)); }
   static F fsqrt(F a) noexcept { return _mm256_sqrt_ps(a); }
   static F fmax(F a, F b) noexcept { return _mm256_max_ps(a, b); }
@@ -264,23 +228,10 @@ F6D_TARGET_END
 // reports as maybe-uninitialized once inlined.
 F6D_TARGET_AVX512_BEGIN
 template <>
-struct TrackSimd<Isa::Avx512> {
-  static constexpr int kLanes = 16;
-  using V = __m512i;
-  using F = __m512;
-  static constexpr __mmask16 kAll = 0xFFFF;
-  static V zero() noexcept { return _mm512_setzero_si512(); }
-  static V set1(std::int32_t x) noexcept { return _mm512_set1_epi32(x); }
-  static V loadu(const std::int32_t* p) noexcept { return _mm512_loadu_si512(p); }
-  static void storeu(std::int32_t* p, V v) noexcept { _mm512_storeu_si512(p, v); }
+struct TrackSimd<Isa::Avx512> : f6d::detail::LaneOps<Isa::Avx512, std::int32_t> {
   static __m128i load16(const void* p) noexcept {
     return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
   }
-  static V loadU8(const std::uint8_t* p) noexcept {
-    return _mm512_maskz_cvtepu8_epi32(kAll, load16(p));
-  }
-  static V add(V a, V b) noexcept { return _mm512_add_epi32(a, b); }
-  static V sub(V a, V b) noexcept { return _mm512_sub_epi32(a, b); }
   static V andv(V a, V b) noexcept { return _mm512_and_si512(a, b); }
   static V orv(V a, V b) noexcept { return _mm512_or_si512(a, b); }
   template <int N>
@@ -321,10 +272,6 @@ struct TrackSimd<Isa::Avx512> {
     return s;
   }
 
-  static F cvt(V a) noexcept { return _mm512_maskz_cvtepi32_ps(kAll, a); }
-  static F fset1(float x) noexcept { return _mm512_set1_ps(x); }
-  static F fadd(F a, F b) noexcept { return _mm512_add_ps(a, b); }
-  static F fsub(F a, F b) noexcept { return _mm512_sub_ps(a, b); }
   static F fmul(F a, F b) noexcept { return opaque(_mm512_mul_ps(a, b)); }
   static F fsqrt(F a) noexcept { return _mm512_maskz_sqrt_ps(kAll, a); }
   static F fmax(F a, F b) noexcept { return _mm512_maskz_max_ps(kAll, a, b); }
