@@ -33,9 +33,14 @@ configure_file(${CMAKE_CURRENT_BINARY_DIR}/readme/readme_snippet.cpp.tmp
 # Each tests/test_*.cpp becomes one executable in <build>/bin; each of its TEST_CASEs becomes one
 # CTest test. A test that needs ../shared/data and does not find it exits with code 77, which
 # CTest reports as skipped.
+# F6D_SKIP_TESTS (a list of names like test_sim_gt) leaves those programs out of this build.
+set(F6D_SKIP_TESTS "" CACHE STRING "test programs (e.g. test_sim_gt) not built here")
 file(GLOB F6D_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src IN LISTS F6D_TEST_SOURCES)
   get_filename_component(name ${src} NAME_WE)
+  if(name IN_LIST F6D_SKIP_TESTS)
+    continue()
+  endif()
   string(REPLACE "test_" "f6d-test-" exe ${name})
   string(REPLACE "_" "-" exe ${exe})
   add_executable(${exe} ${src} $<TARGET_OBJECTS:f6d_catch_main>)
