@@ -57,7 +57,12 @@ const char* kUsage = R"(usage: f6d-eval-sixd [options]
   --max-residual R KLT residual limit (mean |grey difference|; default: the library's)
   --fb F           KLT forward-backward limit (px; default: the library's)
   --quality Q      Shi-Tomasi quality (default: the library's)
+  --stationary-nis N  SixDOptions::stationary_nis (default: the library's, off)
+  --min-object-height H  SixDOptions::min_object_height (m; default: the library's)
   --quiet          no per-frame lines
+  --explain        per phantom object, the features near it (within 2 m, faster than 1 m/s):
+                   pixel, disparity, updates, chosen filter, velocity, estimated and true
+                   range, the object the pixel truly sees
 )";
 
 const tools::CommandLine kCli("f6d-eval-sixd", kUsage);
@@ -75,7 +80,9 @@ struct Options {
   int threads = 0;
   std::string out;
   bool quiet = false;
-  double max_residual = -1, fb = -1, quality = -1;
+  bool explain = false;
+  double max_residual = -1, fb = -1, quality = -1, stationary_nis = -1;
+  double min_object_height = std::numeric_limits<double>::quiet_NaN();
 };
 
 Options parse(int argc, char** argv) {
@@ -107,12 +114,18 @@ Options parse(int argc, char** argv) {
       o.out = kCli.value(a, argc, argv, i);
     else if (a == "--quiet")
       o.quiet = true;
+    else if (a == "--explain")
+      o.explain = true;
     else if (a == "--max-residual")
       o.max_residual = kCli.toDouble(a, kCli.value(a, argc, argv, i));
     else if (a == "--fb")
       o.fb = kCli.toDouble(a, kCli.value(a, argc, argv, i));
     else if (a == "--quality")
       o.quality = kCli.toDouble(a, kCli.value(a, argc, argv, i));
+    else if (a == "--min-object-height")
+      o.min_object_height = kCli.toDouble(a, kCli.value(a, argc, argv, i));
+    else if (a == "--stationary-nis")
+      o.stationary_nis = kCli.toDouble(a, kCli.value(a, argc, argv, i));
     else
       kCli.usageError("unknown option '" + a + "'");
   }
@@ -163,6 +176,30 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+/// --explain: the features near each phantom object of frame k (within 2 m of its centre,
+/// faster than 1 m/s, >= 2 updates), with the true range and object at their pixels.
+void explainPhantoms(int k, const SixDFrame& out, const std::vector<eval::ObjectMatch>& matches,
+                     const sim::GroundTruth& gt, const Eigen::Isometry3d& T_vehicle_rect) {
+  for (std::size_t i = 0; i < matches.size(); ++i) {
+    if (matches[i].truth_index >= 0) continue;
+    const auto& ob = out.objects[i];
+    std::printf("  frame %d: phantom %u at (%.1f, %.1f, %.1f) m\n", k, ob.id, ob.position.x(),
+                ob.position.y(), ob.position.z());
+    for (const auto& f : out.features) {
+      const Eigen::Vector3f pos = f.state.head<3>(), vel = f.state.tail<3>();
+      if (f.updates < 2 || (pos - ob.position).norm() > 2.f || vel.norm() < 1.f) continue;
+      const int x = int(std::lround(f.pixel.x())), y = int(std::lround(f.pixel.y()));
+      if (x < 0 || y < 0 || x >= gt.range.width() || y >= gt.range.height()) continue;
+      const double est_range = (T_vehicle_rect.inverse() * pos.cast<double>()).norm();
+      std::printf(
+          "    feature %u at (%.1f, %.1f) px, d %.2f px, %d updates, filter %d, velocity (%.1f, "
+          "%.1f, %.1f) m/s, range %.2f m (true %.2f m, object %d)\n",
+          f.id, f.pixel.x(), f.pixel.y(), f.disparity, f.updates, f.filter, vel.x(), vel.y(),
+          vel.z(), est_range, gt.range(x, y), int(gt.object_id(x, y)));
+    }
+  }
+}
+
 /// Rotation angle (deg) and translation (m) between two motions.
 void motionError(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, double& rot_deg,
                  double& trans_m) {
@@ -191,6 +228,9 @@ int run(const Options& o, const char* name) {
   if (o.max_residual >= 0) params.klt.max_residual = float(o.max_residual);
   if (o.fb >= 0) params.klt.fb_threshold = float(o.fb);
   if (o.quality >= 0) params.detector.quality = float(o.quality);
+  if (o.stationary_nis >= 0) params.options.stationary_nis = float(o.stationary_nis);
+  if (std::isfinite(o.min_object_height))
+    params.options.min_object_height = float(o.min_object_height);
   params.rectification.size =
       Size{int(std::lround(1628 * o.scale)), int(std::lround(400 * o.scale))};
   Vision vision(rig, params);
@@ -257,6 +297,7 @@ int run(const Options& o, const char* name) {
     latency.add(frame.truth, matches.data(), int(matches.size()));
     int ph = 0;
     for (const auto& m : matches) ph += m.truth_index < 0;
+    if (o.explain) explainPhantoms(k, out, matches, frame.rectified_gt, seq.T_vehicle_rect());
     phantoms += ph;
     phantom_frames += ph > 0;
     for (const auto& ob : frame.truth.objects) {

@@ -201,9 +201,18 @@ struct Odometry {
 struct SixDOptions {
   std::uint8_t fill = 0;            ///< grey value of rectified pixels outside the lens
   int min_updates_for_objects = 2;  ///< filter updates before a feature's 6D vector is clustered
-  /// m above the road (vehicle y): lower 6D vectors are road surface and are not clustered
-  /// (features on the road at the image rim are the ones whose disparities err most).
-  float min_object_height = 0.25f;
+  /// @brief m above the road (vehicle y): lower 6D vectors are road surface and are not
+  /// clustered. Road points whose disparity is too large by a factor 1/r appear h (1 - r)
+  /// above the road (h: camera height, 1.25 m on the default rig); the per-point matcher's
+  /// mismatches on the slanted road (r ~ 0.7) lift them by up to 0.4 m. Chosen by
+  /// leave-one-scenario-out over the rendered sequences (docs/vision.md).
+  float min_object_height = 0.4f;
+  /// @brief Running NIS below which a feature's zero-velocity hypothesis (the bank's first, when
+  /// its prior velocity is zero) still explains it: such a feature is static for the object
+  /// stage whatever hypothesis the bank prefers; 0 = off (default). 7.81 (chi2(3) 95 %) removes
+  /// about a fifth of the phantom objects and delays slow movers (pedestrians) by about 5
+  /// frames (docs/vision.md).
+  float stationary_nis = 0.f;
   float static_speed = 1.0f;          ///< m/s: features faster than this leave the ego-motion set
   int max_missed_disparities = 2;     ///< consecutive frames without a disparity before a drop
   int dense_radius = 24;              ///< px: half size of the denser detection square of a mover
@@ -215,6 +224,8 @@ struct SixDOptions {
             min_updates_for_objects);
     require(std::isfinite(min_object_height), "SixDOptions: min_object_height must be finite, got ",
             min_object_height);
+    require(std::isfinite(stationary_nis) && stationary_nis >= 0.f,
+            "SixDOptions: stationary_nis must be finite and >= 0, got ", stationary_nis);
     require(std::isfinite(static_speed) && static_speed > 0.f,
             "SixDOptions: static_speed must be positive, got ", static_speed);
     require(max_missed_disparities >= 0, "SixDOptions: max_missed_disparities must be >= 0, got ",
@@ -318,7 +329,8 @@ class SixDVision {
         zssd_(params_.zssd),
         bank_(model_, params_.hypotheses, params_.bank),
         ego_(params_.ego),
-        tracker_(params_.objects) {
+        tracker_(params_.objects),
+        stationary_first_(params_.hypotheses[0].velocity.isZero()) {
     const Size s = rectification().size();
     range_ = stereo::rangeFromMinDistance(rectification().geometry(), s.width,
                                           params_.range.min_distance, 0, params_.range.margin,
@@ -456,6 +468,9 @@ class SixDVision {
       for (const int i : active_) {
         const Slot& sl = slots_[std::size_t(i)];
         if (!bank_.active(i) || bank_.updates(i) < params_.options.min_updates_for_objects)
+          continue;
+        if (stationary_first_ && params_.options.stationary_nis > 0.f && bank_.chosen(i) != 0 &&
+            bank_.nis(i, 0) < params_.options.stationary_nis)
           continue;
         const Eigen::Matrix<float, 6, 1> x = bank_.state(i);
         if (x[1] < params_.options.min_object_height) continue;
@@ -894,6 +909,7 @@ class SixDVision {
   std::vector<Vec3f> upd_z_, e_prev_, e_curr_, e_z_;
   std::vector<Eigen::Matrix3f> e_cprev_, e_ccurr_;
   std::vector<objects::ObjectVector> vectors_;
+  bool stationary_first_ = false;  // the bank's first hypothesis has a zero prior velocity
   motion::Motion last_ego_;
   double last_time_ = 0;
   std::uint64_t frames_ = 0;
