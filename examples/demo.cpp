@@ -28,13 +28,14 @@
 //                 depth standard deviation sigma_z); rig.yaml (the rig as a rig file, for
 //                 f6d-stereo --rig)
 //
-//   7. 6d       - 6D Vision (f6d::SixDVision) over the --frames frames at 25 Hz that end at
-//                 --time: features, KLT with prediction, disparities, ego-motion, a bank of
-//                 6D Kalman filters per feature, moving objects; the frame in which the crossing
-//                 car shows itself and the one in which it is detected, phantom estimates, the
-//                 time per stage; sixd.png (arrows to each feature's position in 0.5 s, red
-//                 near, green far; objects ringed, as the paper's Fig. 13) and
-//                 sixd_birdseye.png (top view of features, objects and the ego path)
+//   7. 6d       - 6D Vision (f6d::SixDVision) over --frames frames at 25 Hz from 0.6 s before
+//                 --time (the crossing car still hidden behind the wall): features, KLT with
+//                 prediction, disparities, ego-motion, a bank of 6D Kalman filters per feature,
+//                 moving objects; the frame in which the crossing car shows itself and the one in
+//                 which it is detected, phantom estimates, the time per stage; sixd.png (arrows to
+//                 each feature's position in 0.5 s, red near, green far; objects ringed, as the
+//                 paper's Fig. 13) and sixd_birdseye.png (top view of features, objects and the ego
+//                 path)
 //
 // Usage: f6d-demo [--out DIR] [--time T] [--scale S] [--supersampling N] [--threads N]
 //                 [--frames N] [--docs DIR]
@@ -94,7 +95,7 @@ struct Options {
   double scale = 1.0;
   int supersampling = 2;
   int threads = 0;
-  int frames = 16;  // 6D Vision sequence length (0: skip the stage)
+  int frames = 24;  // 6D Vision sequence length (0: skip the stage)
 };
 
 void usage(std::FILE* f) {
@@ -107,8 +108,8 @@ void usage(std::FILE* f) {
                "1628x400 rectified (default 1)\n"
                "  --supersampling N  N x N samples per pixel, 1..8 (default 2)\n"
                "  --threads N        worker threads (default: F6D_NUM_THREADS or all cores)\n"
-               "  --frames N         6D Vision over N frames at 25 Hz up to --time (default 16; "
-               "0: skip)\n"
+               "  --frames N         6D Vision over N frames at 25 Hz from --time - 0.6 s (default "
+               "24; 0: skip)\n"
                "  --docs DIR         also write half-size JPEG pictures (the ones in docs/img)\n");
 }
 
@@ -428,7 +429,7 @@ void stageSixD(const World& w, const Options& o) {
   Vision vision(w.rig, params);
   f6d::sim::SequenceOptions so;
   so.frame_rate = 25.0;
-  so.start_time = o.time - (o.frames - 1) / 25.0;
+  so.start_time = o.time - 0.6;  // the crossing car is still hidden
   so.rectification = params.rectification;
   so.render.supersampling = 1;
   so.photometric = w.photometric;
@@ -466,9 +467,9 @@ void stageSixD(const World& w, const Options& o) {
       "objects in the last frame; crossing car shows itself in frame %d, detected in "
       "frame %d; %d phantom estimates; per warm frame %.1f ms (track %.1f, disparity "
       "%.1f, filters %.1f)\n",
-      o.frames, so.start_time, o.time, out.features.size(), out.objects.size(),
-      latency.firstVisible(car), latency.firstDetected(car), phantoms, median(total), median(track),
-      median(disparity), median(filter));
+      o.frames, so.start_time, so.start_time + (o.frames - 1) / 25.0, out.features.size(),
+      out.objects.size(), latency.firstVisible(car), latency.firstDetected(car), phantoms,
+      median(total), median(track), median(disparity), median(filter));
   for (const auto& ob : out.objects)
     std::printf(
         "             object %u: %d vectors at (%.1f, %.1f, %.1f) m moving (%.1f, %.1f, "

@@ -11,7 +11,7 @@ bin=$1 work=$2
 rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
 fail() { echo "FAIL: $*"; exit 1; }
 
-"$bin/f6d-demo" --out demo --scale 0.5 >demo.txt || fail "f6d-demo"
+"$bin/f6d-demo" --out demo --scale 0.5 --frames 0 >demo.txt || fail "f6d-demo"
 "$bin/f6d-minimal-pipeline" demo/left.png demo/right.png demo/rig.yaml out >out.txt ||
   fail "f6d-minimal-pipeline: $(cat out.txt)"
 for f in out/disparity.png out/cloud.ply; do

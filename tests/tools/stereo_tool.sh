@@ -93,7 +93,7 @@ middlebury)
   echo "ok: venus bad-1 (non-occluded) $bad %"
   ;;
 demo)
-  "$bin/f6d-demo" --out demo --scale 0.5 >demo.txt || fail "f6d-demo"
+  "$bin/f6d-demo" --out demo --scale 0.5 --frames 0 >demo.txt || fail "f6d-demo"
   [ -s demo/rig.yaml ] || fail "the demo wrote no rig.yaml"
   "$S" demo/left.png demo/right.png --rig demo/rig.yaml -o tool --size 814x200 \
     --ply-frame vehicle || fail "f6d-stereo --rig"
