@@ -1,6 +1,6 @@
 // The road disparity field (pipeline/ground_plane.hpp): the closed form of a level pinhole
 // pair, the renderer's exact ground truth of the road for the cylindrical rectification of the
-// paper's rig, the gradient, and the errors.
+// paper's rig, the gradient, and the errors; the road hypothesis of a per-point disparity.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -13,6 +13,7 @@
 #include "f6d/rectify/rectification.hpp"
 #include "f6d/sim/rig.hpp"
 #include "f6d/sim/scenes.hpp"
+#include "f6d/stereo/road_hypothesis.hpp"
 #include "test_support.hpp"
 
 using namespace f6d;
@@ -173,4 +174,67 @@ TEST_CASE("Road disparity: bad input is refused with a message", "[pipeline][gro
   CHECK_THROWS_WITH(groundDisparity(g, T, Size{0, 20}, GroundPlane(), 100.0, out),
                     Catch::Contains("empty size"));
   CHECK_THROWS_AS(groundDisparity(g, T, Size{32, 20}, zero, 100.0, out), InvalidArgument);
+}
+
+namespace {
+/// A smooth texture (sum of sinusoids) sampled at any real position.
+double texture(double x, double y) {
+  return 128.0 + 40.0 * std::sin(0.71 * x + 0.33 * y) + 30.0 * std::sin(0.23 * x - 0.51 * y + 1.0) +
+         20.0 * std::sin(1.31 * x + 0.92 * y + 2.0);
+}
+std::uint8_t grey(double v) {
+  return std::uint8_t(std::lround(std::clamp(v, 0.0, 255.0)));
+}
+}  // namespace
+
+TEST_CASE("Road hypothesis: a sheared road window finds the road, a fronto-parallel patch stays",
+          "[stereo][ground]") {
+  const int W = 120, H = 80;
+  // Road disparity d(y) = 4 + 0.45 y (0.45 px per row: a 9x9 window spans 3.6 px).
+  auto road_d = [](double y) { return 4.0 + 0.45 * y; };
+  Image<std::uint8_t> left(Size{W, H}), right(Size{W, H}), right_obj(Size{W, H});
+  Image<float> field(Size{W, H});
+  const double D = 4.0 + 0.45 * 40.0 + 1.0;  // a fronto-parallel patch near the road's foot
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      left(x, y) = grey(texture(x, y));
+      right(x, y) = grey(texture(x + road_d(y), y));  // right(x - d) = left(x)
+      right_obj(x, y) = grey(texture(x + D, y));
+      field(x, y) = float(road_d(y) - 1.0);  // the assumed plane, 1 px below this road
+    }
+  stereo::RoadHypothesisParams p;
+  p.validate();
+  const float x = 60.3f, y = 40.4f;
+  const float truth = float(road_d(y));
+  // The flat matcher's answer on a sheared road is off; the road window corrects it.
+  const stereo::RoadHypothesisResult r =
+      stereo::checkRoadHypothesis(left.view(), right.view(), field.view(), x, y, truth + 1.5f, p);
+  CHECK(r.on_road);
+  CHECK(std::abs(r.disparity - truth) < 0.15f);
+  CHECK(r.road_cost < r.flat_cost);
+  // A fronto-parallel patch matched at its own disparity is kept.
+  const stereo::RoadHypothesisResult o =
+      stereo::checkRoadHypothesis(left.view(), right_obj.view(), field.view(), x, y, float(D), p);
+  CHECK_FALSE(o.on_road);
+  CHECK(o.disparity == float(D));
+  CHECK(o.flat_cost < o.road_cost);
+  // No road under the window, a window leaving the image, non-finite input: unchanged.
+  Image<float> holes = field;
+  holes(62, 38) = std::numeric_limits<float>::quiet_NaN();
+  CHECK_FALSE(
+      stereo::checkRoadHypothesis(left.view(), right.view(), holes.view(), x, y, 20.f, p).on_road);
+  CHECK_FALSE(stereo::checkRoadHypothesis(left.view(), right.view(), field.view(), 2.f, y, 20.f, p)
+                  .on_road);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const auto n = stereo::checkRoadHypothesis(left.view(), right.view(), field.view(), x, y, nan, p);
+  CHECK_FALSE(n.on_road);
+  stereo::RoadHypothesisParams bad;
+  bad.window = 8;
+  CHECK_THROWS_AS(bad.validate(), InvalidArgument);
+  bad = {};
+  bad.search = 0;
+  CHECK_THROWS_AS(bad.validate(), InvalidArgument);
+  bad = {};
+  bad.max_ratio = nan;
+  CHECK_THROWS_AS(bad.validate(), InvalidArgument);
 }

@@ -145,6 +145,35 @@ TEST_CASE("objects: four moving vectors are no object, five are", "[objects]") {
   CHECK(out.empty());
 }
 
+TEST_CASE("objects: a flat cluster below min_top_height is no object, one reaching it is",
+          "[objects]") {
+  std::mt19937 rng(9);
+  std::vector<ObjectVector> v;
+  // Members between 0.15 and 0.35 m (a mismatched road patch), moving together.
+  addObject(v, Vector3f(-3, 0.25f, 12), Vector3f(0.5f, 0.1f, 0.5f), Vector3f(4, 0, 0), 8, rng, 0.f,
+            0.2f);
+  ClusterParams p;
+  p.min_top_height = 0.4f;
+  ObjectTracker tr(p);
+  std::vector<TrackedObject> out;
+  tr.update(v.data(), int(v.size()), kIdentity, 0.1f, EgoPath{}, out);
+  CHECK(out.empty());
+  // One member at 0.45 m: the cluster reaches up and is an object with all its members.
+  v[3].position.y() = 0.45f;
+  tr.reset();
+  tr.update(v.data(), int(v.size()), kIdentity, 0.1f, EgoPath{}, out);
+  REQUIRE(out.size() == 1);
+  CHECK(out[0].vectors == 8);
+  // Without the rule (the default) the flat cluster is an object too.
+  v[3].position.y() = 0.25f;
+  ObjectTracker plain;
+  plain.update(v.data(), int(v.size()), kIdentity, 0.1f, EgoPath{}, out);
+  CHECK(out.size() == 1);
+  ClusterParams bad;
+  bad.min_top_height = std::numeric_limits<float>::quiet_NaN();
+  CHECK_THROWS_AS(bad.validate(), InvalidArgument);
+}
+
 TEST_CASE("objects: static and noisy static vectors make no phantom objects", "[objects]") {
   ObjectTracker tr;
   std::vector<TrackedObject> out;

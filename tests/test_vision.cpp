@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
@@ -179,6 +180,68 @@ TEST_CASE("SixDVision gives identical results for 1, 2 and 3 threads", "[vision]
       REQUIRE(runs[0].objects[f].size() == runs[k].objects[f].size());
     }
   }
+}
+
+TEST_CASE(
+    "SixDVision with a dense matcher: features read the dense disparity, static features at rest",
+    "[vision]") {
+  struct Dense : HalfScale {
+    using DenseStereo = f6d::presets::CensusSgm8;
+  };
+  using DenseVision = f6d::SixDVision<Dense>;
+  f6d::sim::IntersectionOptions io;
+  io.moving_objects = false;
+  io.ego_deceleration = 0.0;
+  io.ego_yaw_rate = 0.36;
+  const auto is = f6d::sim::intersectionScene(io);
+  const Setup s = halfScale(0.0);
+  DenseVision::Params p;
+  p.rectification = s.params.rectification;
+  p.detector.max_features = s.params.detector.max_features;
+  DenseVision vision(s.rig, p);
+  f6d::sim::SequenceRenderer<Camera> seq(is.scene, s.rig, s.seq);
+  f6d::sim::SequenceFrame frame;
+  f6d::SixDFrame out;
+  std::vector<f6d::eval::FeatureEstimate> est;
+  std::vector<f6d::eval::FeatureScore> scores, static_scores;
+  std::vector<f6d::eval::ObjectEstimate> oest;
+  std::vector<f6d::eval::ObjectMatch> matches;
+  int phantoms = 0;
+  long measured = 0;
+  for (int k = 0; k < 16; ++k) {
+    seq.render(k, frame);
+    vision.process(frame.stereo.left, frame.stereo.right, frame.truth.time, nullptr, out);
+    REQUIRE(out.disparity.width() == 814);
+    REQUIRE(out.disparity.height() == 200);
+    for (const auto& f : out.features) {
+      if (!f.measured) continue;
+      ++measured;
+      // The disparity of the dense image at the feature's nearest pixel, exactly.
+      const int x = int(std::lround(f.pixel.x())), y = int(std::lround(f.pixel.y()));
+      const std::int16_t d16 = out.disparity.raw(x, y);
+      REQUIRE(d16 != f6d::stereo::kInvalidDisparity);
+      CHECK(f.disparity == float(d16) / float(f6d::stereo::kDisparityScale));
+    }
+    f6d::eval::toFeatureEstimates(out.features, est);
+    scores.resize(est.size());
+    f6d::eval::scoreFeatures(frame.rectified_gt, seq.T_vehicle_rect(), est.data(), int(est.size()),
+                             scores.data());
+    for (const auto& sc : scores)
+      if (sc.valid && !sc.moving && sc.updates >= 10 && sc.range <= 25.f)
+        static_scores.push_back(sc);
+    f6d::eval::toObjectEstimates(out.objects, oest);
+    matches.resize(oest.size());
+    f6d::eval::scoreObjects(frame.truth, oest.data(), int(oest.size()), matches.data());
+    for (const auto& m : matches) phantoms += m.truth_index < 0;
+  }
+  CHECK(measured > 1000);
+  CHECK(phantoms == 0);
+  const f6d::eval::FeatureSummary sum =
+      f6d::eval::summarizeFeatures(static_scores.data(), int(static_scores.size()));
+  INFO("static features >= 10 updates <= 25 m: " << sum.used << ", velocity error median "
+                                                 << sum.velocity.median << " m/s");
+  REQUIRE(sum.used >= 50);
+  CHECK(sum.velocity.median <= 0.3);
 }
 
 TEST_CASE("SixDVision does not allocate per frame once its workspaces are warm", "[vision]") {

@@ -59,6 +59,9 @@ const char* kUsage = R"(usage: f6d-eval-sixd [options]
   --quality Q      Shi-Tomasi quality (default: the library's)
   --stationary-nis N  SixDOptions::stationary_nis (default: the library's, off)
   --min-object-height H  SixDOptions::min_object_height (m; default: the library's)
+  --min-top-height H  ClusterParams::min_top_height (m; default: the library's)
+  --no-road-hypothesis  per-point disparities without the road check
+  --dense          features' disparities from a dense census 9x7 SGM-8 (cylindrical model)
   --quiet          no per-frame lines
   --explain        per phantom object, the features near it (within 2 m, faster than 1 m/s):
                    pixel, disparity, updates, chosen filter, velocity, estimated and true
@@ -83,6 +86,9 @@ struct Options {
   bool explain = false;
   double max_residual = -1, fb = -1, quality = -1, stationary_nis = -1;
   double min_object_height = std::numeric_limits<double>::quiet_NaN();
+  double min_top_height = std::numeric_limits<double>::quiet_NaN();
+  bool road_hypothesis = true;
+  bool dense = false;
 };
 
 Options parse(int argc, char** argv) {
@@ -122,6 +128,12 @@ Options parse(int argc, char** argv) {
       o.fb = kCli.toDouble(a, kCli.value(a, argc, argv, i));
     else if (a == "--quality")
       o.quality = kCli.toDouble(a, kCli.value(a, argc, argv, i));
+    else if (a == "--min-top-height")
+      o.min_top_height = kCli.toDouble(a, kCli.value(a, argc, argv, i));
+    else if (a == "--dense")
+      o.dense = true;
+    else if (a == "--no-road-hypothesis")
+      o.road_hypothesis = false;
     else if (a == "--min-object-height")
       o.min_object_height = kCli.toDouble(a, kCli.value(a, argc, argv, i));
     else if (a == "--stationary-nis")
@@ -216,9 +228,14 @@ struct VisionConfig {
   static constexpr int kBankSize = 3;
 };
 
-template <class M>
+/// --dense: the features' disparities read from a census 9x7 SGM-8 disparity image.
+struct DenseVisionConfig : VisionConfig<filter::CylindricalMeasurement<float>> {
+  using DenseStereo = presets::CensusSgm8;
+};
+
+template <class Config>
 int run(const Options& o, const char* name) {
-  using Vision = SixDVision<VisionConfig<M>>;
+  using Vision = SixDVision<Config>;
   const Scenario sc = makeScenario(o);
   sim::DefaultRigOptions ro;
   ro.scale = o.scale;
@@ -231,6 +248,8 @@ int run(const Options& o, const char* name) {
   if (o.stationary_nis >= 0) params.options.stationary_nis = float(o.stationary_nis);
   if (std::isfinite(o.min_object_height))
     params.options.min_object_height = float(o.min_object_height);
+  if (std::isfinite(o.min_top_height)) params.objects.min_top_height = float(o.min_top_height);
+  params.options.road_hypothesis = o.road_hypothesis;
   params.rectification.size =
       Size{int(std::lround(1628 * o.scale)), int(std::lround(400 * o.scale))};
   Vision vision(rig, params);
@@ -250,6 +269,8 @@ int run(const Options& o, const char* name) {
   // Accumulated figures.
   std::vector<eval::FeatureScore> static10, moving4, nees10;
   std::vector<double> ego_rot, ego_trans;
+  std::vector<double> disp_err[2];  // |d - d_true| of measured features: inside, at depth edges
+  const auto geo = vision.rectification().geometry();
   int phantoms = 0, phantom_frames = 0;
   std::vector<std::vector<double>> t_stage(9);
   double render_s = 0;
@@ -289,6 +310,27 @@ int run(const Options& o, const char* name) {
       if (!s.moving && s.updates >= 10 && s.range <= 25.f) static10.push_back(s);
       if (s.moving && s.updates >= 4) moving4.push_back(s);
       if (s.updates >= 10) nees10.push_back(s);
+    }
+    // Per-feature disparities against the truth at their pixels (depth edge: the true range
+    // varies by more than 10 % inside the 9x9 window around the pixel).
+    for (const auto& f : out.features) {
+      if (!f.measured) continue;
+      const auto& gt = frame.rectified_gt;
+      const int x = int(std::lround(f.pixel.x())), y = int(std::lround(f.pixel.y()));
+      if (x < 4 || y < 4 || x + 4 >= gt.range.width() || y + 4 >= gt.range.height()) continue;
+      Eigen::Vector3d ray, uvd;
+      const double r = gt.range(x, y);
+      if (!(r > 0 && r < 1000) ||
+          !geo.triangulate(Eigen::Vector3d(f.pixel.x(), f.pixel.y(), 1), ray))
+        continue;
+      if (!geo.measure(ray.normalized() * r, uvd)) continue;
+      double rmin = r, rmax = r;
+      for (int dy = -4; dy <= 4; ++dy)
+        for (int dx = -4; dx <= 4; ++dx) {
+          rmin = std::min(rmin, double(gt.range(x + dx, y + dy)));
+          rmax = std::max(rmax, double(gt.range(x + dx, y + dy)));
+        }
+      disp_err[rmax > 1.1 * rmin ? 1 : 0].push_back(std::abs(double(f.disparity) - uvd.z()));
     }
     // Objects.
     eval::toObjectEstimates(out.objects, oest);
@@ -378,8 +420,24 @@ int run(const Options& o, const char* name) {
   const eval::FeatureSummary sn = summary(nees10, "all features (>= 10 updates)");
   if (sn.nees.count > 0) {
     const auto band = eval::neesBand(6, sn.nees.count, 0.95);
-    std::printf("  mean NEES %.2f, 95 %% band for %ld samples of chi2(6): [%.2f, %.2f]\n",
-                sn.nees.mean, sn.nees.count, band.lo, band.hi);
+    std::printf(
+        "  mean NEES %.2f (median %.2f; chi2(6) median 5.35), 95 %% band for %ld samples of "
+        "chi2(6): [%.2f, %.2f]\n",
+        sn.nees.mean, sn.nees.median, sn.nees.count, band.lo, band.hi);
+  }
+  for (int e = 0; e < 2; ++e) {
+    std::vector<double>& v = disp_err[e];
+    if (v.empty()) continue;
+    long n1 = 0, n3 = 0;
+    for (const double x : v) {
+      n1 += x > 1.0;
+      n3 += x > 3.0;
+    }
+    std::printf(
+        "  per-feature disparity against truth (%s): %zu samples, |error| median %.3f px, "
+        "> 1 px %.1f %%, > 3 px %.1f %%\n",
+        e == 0 ? "away from depth edges" : "at depth edges", v.size(), median(v),
+        100.0 * double(n1) / double(v.size()), 100.0 * double(n3) / double(v.size()));
   }
   // By azimuth of the static features.
   const double bins[3][2] = {{0, 15}, {35, 55}, {60, 80}};
@@ -416,10 +474,11 @@ int main(int argc, char** argv) {
   try {
     if (o.threads > 0) setNumThreads(o.threads);
     int rc = 0;
+    if (o.dense) return run<DenseVisionConfig>(o, "cylindrical, dense census SGM-8");
     if (o.measurement == "cylindrical" || o.measurement == "both")
-      rc |= run<filter::CylindricalMeasurement<float>>(o, "cylindrical");
+      rc |= run<VisionConfig<filter::CylindricalMeasurement<float>>>(o, "cylindrical");
     if (o.measurement == "virtual-pinhole" || o.measurement == "both")
-      rc |= run<filter::VirtualPinholeMeasurement<float>>(o, "virtual-pinhole");
+      rc |= run<VisionConfig<filter::VirtualPinholeMeasurement<float>>>(o, "virtual-pinhole");
     return rc;
   } catch (const Error& e) {
     std::fprintf(stderr, "f6d-eval-sixd: %s\n", e.what());

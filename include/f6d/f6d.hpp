@@ -42,6 +42,7 @@
 #include "f6d/stereo/disparity.hpp"
 #include "f6d/stereo/hierarchical_zssd.hpp"
 #include "f6d/stereo/postprocess.hpp"
+#include "f6d/stereo/road_hypothesis.hpp"
 #include "f6d/stereo/sgm.hpp"
 
 #include "f6d/pipeline/dense_stereo.hpp"
@@ -54,6 +55,7 @@
 #include "f6d/filter/measurement.hpp"
 #include "f6d/motion/ego_motion.hpp"
 #include "f6d/objects/clustering.hpp"
+#include "f6d/optim/levenberg_marquardt.hpp"
 #include "f6d/track/features.hpp"
 #include "f6d/track/klt.hpp"
 #include "f6d/vision/six_d_vision.hpp"

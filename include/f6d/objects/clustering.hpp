@@ -14,7 +14,8 @@
 ///    cells of max_distance (sorted cell keys, no hashing), so the cost is linear in the number
 ///    of vectors for bounded density. Clusters are the connected components (union-find, each
 ///    component represented by its smallest input index); those with >= min_vectors members
-///    are objects, ordered by their smallest member index.
+///    whose highest member reaches min_top_height (y) are objects, ordered by their smallest
+///    member index.
 /// 3. State of a cluster: position = sum w_i p_i / sum w_i with w_i = 1 / trace(C_p,i),
 ///    covariance = (sum w_i C_p,i / sum w_i) / n + S_p, with S_p the weighted spread
 ///    sum w_i (p_i - p)(p_i - p)^T / sum w_i (the object's extent); the velocity likewise with
@@ -71,6 +72,10 @@ struct ClusterParams {
   int max_missed = 3;            ///< frames an object survives unseen
   float match_gate = 2.5f;       ///< m, predicted object to cluster distance for identity
   float prediction_time = 0.5f;  ///< s, horizon of TrackedObject::predicted
+  /// @brief m (position y, up): a cluster whose highest member stays below this is no object
+  /// (a patch of road surface mismatched into the air is flat; a car, a cyclist or a pedestrian
+  /// reaches up). Default: no such rule.
+  float min_top_height = -std::numeric_limits<float>::infinity();
 
   void validate() const {
     require(min_vectors >= 2, "ClusterParams::min_vectors must be >= 2 (is ", min_vectors, ")");
@@ -87,6 +92,8 @@ struct ClusterParams {
             "ClusterParams::match_gate must be positive and finite (is ", match_gate, ")");
     require(std::isfinite(prediction_time) && prediction_time >= 0,
             "ClusterParams::prediction_time must be finite and >= 0 (is ", prediction_time, ")");
+    require(!std::isnan(min_top_height) && min_top_height < std::numeric_limits<float>::infinity(),
+            "ClusterParams::min_top_height must be a number below +inf (is ", min_top_height, ")");
   }
 };
 
@@ -177,6 +184,7 @@ class ObjectTracker {
     sorted_.reserve(s);
     parent_.reserve(s);
     label_.reserve(s);
+    top_.reserve(s);
     ids_.reserve(s);
     acc_.reserve(s / static_cast<std::size_t>(p_.min_vectors) + 1);
     pairs_.reserve(256);
@@ -373,14 +381,19 @@ class ObjectTracker {
     // label_[k]: cluster of moving vector k (-1: none); clusters ordered by root = smallest
     // member (moving_ is ascending in the input index).
     label_.assign(static_cast<std::size_t>(m), 0);
-    for (int k = 0; k < m; ++k) ++label_[static_cast<std::size_t>(find(k))];  // sizes at roots
+    top_.assign(static_cast<std::size_t>(m), -std::numeric_limits<float>::infinity());
+    for (int k = 0; k < m; ++k) {
+      const auto r = static_cast<std::size_t>(find(k));
+      ++label_[r];  // sizes at roots
+      top_[r] = std::max(top_[r], v[moving_[static_cast<std::size_t>(k)]].position.y());
+    }
     acc_.clear();
     for (int k = 0; k < m; ++k) {
       const int r = find(k);
       if (r == k) {
         const int size = label_[static_cast<std::size_t>(k)];
         label_[static_cast<std::size_t>(k)] = -1;
-        if (size >= p_.min_vectors) {
+        if (size >= p_.min_vectors && top_[static_cast<std::size_t>(k)] >= p_.min_top_height) {
           Acc a;
           a.root = k;
           acc_.push_back(a);
@@ -527,6 +540,7 @@ class ObjectTracker {
   std::vector<Cell> cells_;
   std::vector<Slot> sorted_;
   std::vector<int> parent_, label_;
+  std::vector<float> top_;  // highest member (y) per cluster root
   std::vector<Acc> acc_;
   std::vector<Pair> pairs_;
   std::vector<int> match_c_, match_o_;

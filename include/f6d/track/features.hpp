@@ -129,6 +129,11 @@ class ShiTomasiDetector {
     if (cands_.size() < npix) cands_.resize(npix);
     if (block_count_.size() < static_cast<std::size_t>(nb))
       block_count_.resize(static_cast<std::size_t>(nb));
+    // One row of non-maximum flags per block (not per thread: a pool thread that first joins
+    // in a later frame must not allocate then).
+    const std::size_t flag_row = static_cast<std::size_t>(W) + 8;
+    if (flags_.size() < flag_row * static_cast<std::size_t>(nb))
+      flags_.resize(flag_row * static_cast<std::size_t>(nb));
     const ImageView<const float> R = resp_.view();
     float gmax = 0.f;
     if (mask.empty()) {
@@ -170,8 +175,7 @@ class ShiTomasiDetector {
             std::uint64_t* cands =
                 cands_.data() + static_cast<std::size_t>(ya) * static_cast<std::size_t>(W);
             std::size_t n = 0;
-            std::uint8_t* flags =
-                f6d::detail::scratch<std::uint8_t, 7>(static_cast<std::size_t>(W));
+            std::uint8_t* flags = flags_.data() + flag_row * static_cast<std::size_t>(b);
             for (int y = ya; y < yb; ++y) {
               const float* rp = R.row(y - 1);
               const float* rc = R.row(y);
@@ -389,6 +393,7 @@ class ShiTomasiDetector {
   std::vector<std::int32_t> ws_;
   std::vector<std::size_t> block_count_;
   std::vector<float> block_max_, row_max_;
+  std::vector<std::uint8_t> flags_;   // a row of non-maximum flags per block
   std::vector<std::uint64_t> cands_;  // one key per pixel; the candidates, merged, in front
   std::vector<int> cell_head_, next_;
   std::vector<Eigen::Vector2f> pts_;

@@ -74,11 +74,13 @@
 #include "f6d/image/image.hpp"
 #include "f6d/motion/ego_motion.hpp"
 #include "f6d/objects/clustering.hpp"
+#include "f6d/pipeline/ground_plane.hpp"
 #include "f6d/pipeline/presets.hpp"
 #include "f6d/pipeline/stereo_pipeline.hpp"
 #include "f6d/rectify/rectification.hpp"
 #include "f6d/stereo/disparity.hpp"
 #include "f6d/stereo/hierarchical_zssd.hpp"
+#include "f6d/stereo/road_hypothesis.hpp"
 #include "f6d/track/features.hpp"
 #include "f6d/track/klt.hpp"
 
@@ -213,6 +215,10 @@ struct SixDOptions {
   /// about a fifth of the phantom objects and delays slow movers (pedestrians) by about 5
   /// frames (docs/vision.md).
   float stationary_nis = 0.f;
+  /// @brief Per-point disparities below the horizon are checked against the road hypothesis
+  /// (stereo/road_hypothesis.hpp: a window sheared like the road of the rig's plane, vehicle
+  /// y = 0) and replaced by it where it explains the point better (sparse disparity only).
+  bool road_hypothesis = true;
   float static_speed = 1.0f;          ///< m/s: features faster than this leave the ego-motion set
   int max_missed_disparities = 2;     ///< consecutive frames without a disparity before a drop
   int dense_radius = 24;              ///< px: half size of the denser detection square of a mover
@@ -306,6 +312,7 @@ class SixDVision {
     track::KltParams klt = defaultKlt();   ///< pyramidal KLT
     stereo::HierarchicalZssdParams zssd =
         presets::rectifiedFisheyeZssd();  ///< per-feature disparity
+    stereo::RoadHypothesisParams road{};  ///< the road check of the per-feature disparity
     filter::MeasurementNoise noise{};     ///< sigma of u, v, d (px)
     /// The bank's motion models (default: stationary, walking, vehicle, crossing; the first K).
     Hypotheses hypotheses = detail::defaultHypotheses<kBankSize>();
@@ -351,6 +358,8 @@ class SixDVision {
       }
     }
     zssd_.setValidMask(ml);
+    if (!kDense && params_.options.road_hypothesis)
+      groundDisparity(rectification().geometry(), T_vehicle_rect(), s, GroundPlane{}, 200.0, road_);
     dense_mask_.resize(s);
     dense_mask_.fill(0);
     const int cap = params_.detector.max_features;
@@ -592,6 +601,7 @@ class SixDVision {
     p.detector.validate();
     p.klt.validate();
     p.zssd.validate();
+    p.road.validate();
     p.noise.validate();
     p.bank.validate();
     p.ego.validate();
@@ -714,7 +724,7 @@ class SixDVision {
         const int xi = int(std::lround(q.x())), yi = int(std::lround(q.y()));
         stereo::PointDisparity r;
         if (xi >= 0 && yi >= 0 && xi < out.disparity.width() && yi < out.disparity.height()) {
-          const std::int16_t d16 = out.disparity(xi, yi);
+          const std::int16_t d16 = out.disparity.raw(xi, yi);
           if (d16 != stereo::kInvalidDisparity && d16 > 0) {
             r.disparity16 = d16;
             r.disparity = float(d16) / float(stereo::kDisparityScale);
@@ -726,6 +736,7 @@ class SixDVision {
     } else {
       (void)out;
       zssd_.matchPoints(out.left, out.right, pts_prev_.data(), n, pd_.data());
+      if (params_.options.road_hypothesis) checkRoad(out, n);
     }
     for (std::size_t k = 0; k < n; ++k) {
       Slot& sl = slots_[std::size_t(list[k])];
@@ -746,6 +757,29 @@ class SixDVision {
       sl.disparity = pd_[k].disparity;
       sl.missed = 0;
     }
+  }
+
+  /// The road hypothesis of every valid per-point disparity in pd_ (points pts_prev_).
+  void checkRoad(const SixDFrame& out, std::size_t n) {
+    const ImageView<const std::uint8_t> l = out.left.view(), r = out.right.view();
+    const ImageView<const float> g = road_.disparity.view();
+    const stereo::RoadHypothesisParams& rp = params_.road;
+    parallelForRange(
+        0, int(n),
+        [&](int b, int e) {
+          for (int k = b; k < e; ++k) {
+            stereo::PointDisparity& pd = pd_[std::size_t(k)];
+            if (!pd.valid()) continue;
+            const Vec2f q = pts_prev_[std::size_t(k)];
+            const stereo::RoadHypothesisResult h =
+                stereo::checkRoadHypothesis(l, r, g, q.x(), q.y(), pd.disparity, rp);
+            if (!h.on_road) continue;
+            pd.disparity = h.disparity;
+            pd.disparity16 =
+                std::int16_t(std::lround(h.disparity * float(stereo::kDisparityScale)));
+          }
+        },
+        64);
   }
 
   void measureFeatures(const SixDFrame& out) {
@@ -896,6 +930,7 @@ class SixDVision {
   motion::EgoMotionEstimator ego_;
   objects::ObjectTracker tracker_;
   stereo::DisparityRange range_;
+  GroundDisparity road_;  // the rig's road (sparse disparity's road hypothesis)
   Image<std::uint8_t> feature_mask_, dense_mask_;
   std::vector<std::array<int, 4>> dense_boxes_;
 
