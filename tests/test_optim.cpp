@@ -1,12 +1,20 @@
 // Levenberg-Marquardt (f6d/optim/levenberg_marquardt.hpp): Rosenbrock's valley from the
 // classic start, a linear problem against its normal equations, an exponential fit whose
 // covariance is checked against Monte Carlo, robust losses against gross outliers, a manifold
-// update, and bad input.
+// update, bad input, and OpenCV's fisheye calibration test data (KB4 intrinsics and 34 board
+// poses from the JY corners) against OpenCV's results.
 #include <cmath>
+#include <fstream>
 #include <limits>
 #include <random>
+#include <sstream>
+#include <string>
 #include <vector>
 
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+
+#include "f6d/camera/kannala_brandt4.hpp"
 #include "f6d/optim/levenberg_marquardt.hpp"
 #include "test_support.hpp"
 
@@ -89,6 +97,81 @@ struct SphereMean {
   }
   void plus(const Eigen::VectorXd& x, const Eigen::VectorXd& dx, Eigen::VectorXd& out) const {
     out = (x + dx).normalized();
+  }
+};
+
+/// The point lists `<image_k>` of an OpenCV FileStorage XML file (dims values per point).
+std::vector<std::vector<Eigen::Vector2d>> readOpenCvViews(const std::string& path) {
+  std::ifstream f(path);
+  REQUIRE(f.good());
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string s = ss.str();
+  std::vector<std::vector<Eigen::Vector2d>> out;
+  for (int k = 0;; ++k) {
+    const std::string open = "<image_" + std::to_string(k) + ">";
+    const std::size_t a = s.find(open);
+    if (a == std::string::npos) break;
+    const std::size_t b = s.find("</image_" + std::to_string(k) + ">", a);
+    REQUIRE(b != std::string::npos);
+    std::stringstream body(s.substr(a + open.size(), b - a - open.size()));
+    std::vector<Eigen::Vector2d> pts;
+    double u = 0, v = 0;
+    while (body >> u >> v) pts.emplace_back(u, v);
+    out.push_back(pts);
+  }
+  return out;
+}
+
+Eigen::Matrix3d rotationOf(const Eigen::Vector3d& w) {
+  const double a = w.norm();
+  return a > 0 ? Eigen::AngleAxisd(a, w / a).toRotationMatrix() : Eigen::Matrix3d::Identity();
+}
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+/// Mono KB4 calibration: 8 intrinsics, then per view a rotation vector and a translation
+/// (rotations updated on the left, R <- exp(dw) R).
+struct Kb4Calibration {
+  std::vector<std::vector<Eigen::Vector2d>> img;
+  std::vector<Eigen::Vector3d> obj;
+  int views() const { return int(img.size()); }
+  int numParameters() const { return 8 + 6 * views(); }
+  int numResiduals() const { return 2 * int(obj.size()) * views(); }
+  bool evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& r, Eigen::MatrixXd* J) const {
+    const KannalaBrandt4<double> cam(x.head<8>());
+    if (J) J->setZero();
+    Eigen::Index row = 0;
+    for (int v = 0; v < views(); ++v) {
+      const Eigen::Matrix3d R = rotationOf(x.segment<3>(8 + 6 * v));
+      const Eigen::Vector3d t = x.segment<3>(11 + 6 * v);
+      for (std::size_t i = 0; i < obj.size(); ++i, row += 2) {
+        const Eigen::Vector3d Rp = R * obj[i];
+        Eigen::Vector2d uv;
+        Eigen::Matrix<double, 2, 3> Jp;
+        Eigen::Matrix<double, 2, 8> Jk;
+        if (!cam.project(Rp + t, uv, &Jp, &Jk)) return false;
+        r.segment<2>(row) = uv - img[std::size_t(v)][i];
+        if (J) {
+          J->block<2, 8>(row, 0) = Jk;
+          J->block<2, 3>(row, 8 + 6 * v) = -Jp * skew(Rp);
+          J->block<2, 3>(row, 11 + 6 * v) = Jp;
+        }
+      }
+    }
+    return true;
+  }
+  void plus(const Eigen::VectorXd& x, const Eigen::VectorXd& dx, Eigen::VectorXd& out) const {
+    out = x + dx;
+    for (int v = 0; v < views(); ++v) {
+      const Eigen::AngleAxisd aa(rotationOf(dx.segment<3>(8 + 6 * v)) *
+                                 rotationOf(x.segment<3>(8 + 6 * v)));
+      out.segment<3>(8 + 6 * v) = aa.angle() * aa.axis();
+    }
   }
 };
 
@@ -238,4 +321,75 @@ TEST_CASE("LM: bad input gets a clear error", "[optim]") {
   };
   Eigen::VectorXd z = Eigen::VectorXd::Zero(1);
   CHECK_THROWS_AS(levenbergMarquardt(Refuses{}, z), InvalidArgument);
+}
+
+TEST_CASE("LM: OpenCV's fisheye calibration test (JY corners, KB4) from default initial values",
+          "[optim][data]") {
+  const auto dir = test::requireData("opencv_fisheye_jy");
+  Kb4Calibration c;
+  c.img = readOpenCvViews((dir / "left.xml").string());
+  REQUIRE(c.img.size() == 34);
+  for (int j = 0; j < 6; ++j)  // 8 x 6 corners, x fastest, 0.0244 m (stored as floats)
+    for (int i = 0; i < 8; ++i)
+      c.obj.emplace_back(double(float(i * 0.0244)), double(float(j * 0.0244)), 0.0);
+  for (const auto& v : c.img) REQUIRE(v.size() == c.obj.size());
+  // Initial values as OpenCV's: f = max(w, h) / pi, the image centre, no distortion; each pose
+  // from the homography of the board to the rays of that camera.
+  const double W = 1280, H = 800;
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(c.numParameters());
+  x(0) = x(1) = std::max(W, H) / 3.14159265358979323846;
+  x(2) = W / 2 - 0.5;
+  x(3) = H / 2 - 0.5;
+  const KannalaBrandt4<double> cam0(x.head<8>());
+  for (int v = 0; v < c.views(); ++v) {
+    Eigen::MatrixXd A(2 * c.obj.size(), 9);
+    for (std::size_t i = 0; i < c.obj.size(); ++i) {
+      Eigen::Vector3d ray;
+      REQUIRE(cam0.unproject(c.img[std::size_t(v)][i], ray));
+      const double u = ray.x() / ray.z(), w = ray.y() / ray.z();
+      const double X = c.obj[i].x(), Y = c.obj[i].y();
+      A.row(Eigen::Index(2 * i)) << X, Y, 1, 0, 0, 0, -u * X, -u * Y, -u;
+      A.row(Eigen::Index(2 * i + 1)) << 0, 0, 0, X, Y, 1, -w * X, -w * Y, -w;
+    }
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
+    const Eigen::VectorXd h = svd.matrixV().col(8);
+    Eigen::Matrix3d Hm;
+    Hm << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), h(8);
+    double lam = 1.0 / Hm.col(0).norm();
+    if (Hm(2, 2) * lam < 0) lam = -lam;
+    Eigen::Matrix3d R;
+    R.col(0) = lam * Hm.col(0);
+    R.col(1) = lam * Hm.col(1);
+    R.col(2) = R.col(0).cross(R.col(1));
+    const Eigen::JacobiSVD<Eigen::Matrix3d> s3(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    const Eigen::AngleAxisd aa(Eigen::Matrix3d(s3.matrixU() * s3.matrixV().transpose()));
+    x.segment<3>(8 + 6 * v) = aa.angle() * aa.axis();
+    x.segment<3>(11 + 6 * v) = lam * Hm.col(2);
+  }
+  LmOptions o;
+  o.block_size = 2;
+  o.max_iterations = 200;
+  const LmSummary s = levenbergMarquardt(c, x, o);
+  REQUIRE(s.converged());
+  const double n = double(c.obj.size() * c.img.size());
+  const double rms = std::sqrt(2.0 * s.final_cost / n);
+  INFO("iterations " << s.iterations << ", rms " << rms);
+  // OpenCV 4.6 fisheye::calibrate: rms 0.263782587133548 px.
+  CHECK(std::abs(rms - 0.263782587133548) <= 1e-9);
+  // OpenCV 5.x's expected K and D (its solver runs to convergence; 4.x stops after 20
+  // iterations, 2-5e-5 relative from this minimum in D).
+  const double K5[4] = {558.4780870585967, 560.5067667343917, 620.4585053962692, 381.9394122875291};
+  const double D5[4] = {-0.00146136, -0.00329847, 0.00605742, -0.00374201};  // 6 digits given
+  for (int k = 0; k < 4; ++k) {
+    CHECK(std::abs(x(k) - K5[k]) <= 1e-7 * K5[k]);
+    CHECK(std::abs(x(4 + k) - D5[k]) <= 2e-8);  // 6 digits given (rounding 5e-9) and 5e-6 relative
+  }
+  // Uncertainty: OpenCV 5.x's 3-sigma errors of f and c (from the residual standard deviation
+  // and the parameter covariance).
+  REQUIRE(s.covariance.rows() == c.numParameters());
+  const double sd = std::sqrt(s.residual_variance);
+  const double f3[4] = {1.34250246865020720, 1.36037536429654530, 0.92070526160049848,
+                        0.84383585812851514};
+  for (int k = 0; k < 4; ++k)
+    CHECK(3.0 * sd * std::sqrt(s.covariance(k, k)) == Approx(f3[k]).epsilon(1e-5));
 }
