@@ -54,6 +54,15 @@ Setup halfScale(double start, double fps = 25.0) {
   return s;
 }
 
+/// The intersection without movers, the ego vehicle driving on and turning at 0.36 rad/s.
+f6d::sim::IntersectionScene staticTurningScene() {
+  f6d::sim::IntersectionOptions io;
+  io.moving_objects = false;
+  io.ego_deceleration = 0.0;
+  io.ego_yaw_rate = 0.36;
+  return f6d::sim::intersectionScene(io);
+}
+
 struct RunResult {
   int phantoms = 0;
   std::vector<f6d::eval::FeatureScore> static_scores;   // >= 10 updates, <= 25 m
@@ -137,11 +146,7 @@ TEST_CASE(
     "SixDVision on the static intersection, ego driving and turning: no phantom objects, "
     "static features at rest",
     "[vision]") {
-  f6d::sim::IntersectionOptions io;
-  io.moving_objects = false;
-  io.ego_deceleration = 0.0;
-  io.ego_yaw_rate = 0.36;
-  const auto is = f6d::sim::intersectionScene(io);
+  const auto is = staticTurningScene();
   const Setup s = halfScale(0.0);
   const RunResult r = run(is.scene, s, 16, false);
   CHECK(r.phantoms == 0);
@@ -189,11 +194,7 @@ TEST_CASE(
     using DenseStereo = f6d::presets::CensusSgm8;
   };
   using DenseVision = f6d::SixDVision<Dense>;
-  f6d::sim::IntersectionOptions io;
-  io.moving_objects = false;
-  io.ego_deceleration = 0.0;
-  io.ego_yaw_rate = 0.36;
-  const auto is = f6d::sim::intersectionScene(io);
+  const auto is = staticTurningScene();
   const Setup s = halfScale(0.0);
   DenseVision::Params p;
   p.rectification = s.params.rectification;

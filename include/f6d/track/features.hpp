@@ -36,7 +36,6 @@
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/core/simd.hpp"
-#include "f6d/image/detail/common.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/track/detail/track_kernels.hpp"
 
