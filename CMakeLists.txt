@@ -76,6 +76,22 @@ else()
 endif()
 
 # ---------------------------------------------------------------------------------------------
+# f6d::json -- f6d/io/basalt_json.hpp (basalt calibration JSON), needs nlohmann/json (Debian:
+# nlohmann-json3-dev) and f6d::yaml (for AnyStereoRig of rig_file.hpp).
+# ---------------------------------------------------------------------------------------------
+find_package(nlohmann_json 3 QUIET)
+if(nlohmann_json_FOUND AND F6D_HAVE_YAML)
+  add_library(f6d_json INTERFACE)
+  add_library(f6d::json ALIAS f6d_json)
+  set_target_properties(f6d_json PROPERTIES EXPORT_NAME json)
+  target_link_libraries(f6d_json INTERFACE f6d_yaml nlohmann_json::nlohmann_json)
+  set(F6D_HAVE_JSON ON)
+else()
+  message(STATUS "f6d: nlohmann_json or yaml-cpp not found, f6d::json (basalt calibration JSON) is not available")
+  set(F6D_HAVE_JSON OFF)
+endif()
+
+# ---------------------------------------------------------------------------------------------
 # Flags for f6d's own executables (tests, examples, tools, benchmarks).
 # ---------------------------------------------------------------------------------------------
 add_library(f6d_dev_flags INTERFACE)
@@ -121,6 +137,9 @@ if(F6D_HAVE_IO)
 endif()
 if(F6D_HAVE_YAML)
   list(APPEND _f6d_export_targets f6d_yaml)
+endif()
+if(F6D_HAVE_JSON)
+  list(APPEND _f6d_export_targets f6d_json)
 endif()
 install(TARGETS ${_f6d_export_targets} EXPORT f6dTargets)
 install(EXPORT f6dTargets NAMESPACE f6d:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/f6d)
