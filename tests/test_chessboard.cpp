@@ -239,3 +239,16 @@ TEST_CASE("chessboard: bad input") {
   CHECK(d.status == BoardStatus::kNotFound);
   CHECK(!d.reason.empty());
 }
+
+TEST_CASE("chessboard: real pinhole stereo pairs (OpenCV's sample), 28 images") {
+  const auto dir = test::requireData("pinhole_stereo_chessboard");
+  std::vector<std::string> files;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.path().extension() == ".jpg") files.push_back(e.path().string());
+  REQUIRE(files.size() == 28);
+  ChessboardDetector det(BoardSize{6, 9});
+  int full = 0;
+  for (const auto& f : files)
+    full += det.detect(io::readGray8(f).view()).status == BoardStatus::kFull;
+  CHECK(full == 28);
+}

@@ -4,16 +4,15 @@
 // update, bad input, and OpenCV's fisheye calibration test data (KB4 intrinsics and 34 board
 // poses from the JY corners) against OpenCV's results.
 #include <cmath>
-#include <fstream>
 #include <limits>
 #include <random>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 
+#include "calib_test_data.hpp"
 #include "f6d/camera/kannala_brandt4.hpp"
 #include "f6d/optim/levenberg_marquardt.hpp"
 #include "test_support.hpp"
@@ -99,29 +98,6 @@ struct SphereMean {
     out = (x + dx).normalized();
   }
 };
-
-/// The point lists `<image_k>` of an OpenCV FileStorage XML file (dims values per point).
-std::vector<std::vector<Eigen::Vector2d>> readOpenCvViews(const std::string& path) {
-  std::ifstream f(path);
-  REQUIRE(f.good());
-  std::stringstream ss;
-  ss << f.rdbuf();
-  const std::string s = ss.str();
-  std::vector<std::vector<Eigen::Vector2d>> out;
-  for (int k = 0;; ++k) {
-    const std::string open = "<image_" + std::to_string(k) + ">";
-    const std::size_t a = s.find(open);
-    if (a == std::string::npos) break;
-    const std::size_t b = s.find("</image_" + std::to_string(k) + ">", a);
-    REQUIRE(b != std::string::npos);
-    std::stringstream body(s.substr(a + open.size(), b - a - open.size()));
-    std::vector<Eigen::Vector2d> pts;
-    double u = 0, v = 0;
-    while (body >> u >> v) pts.emplace_back(u, v);
-    out.push_back(pts);
-  }
-  return out;
-}
 
 Eigen::Matrix3d rotationOf(const Eigen::Vector3d& w) {
   const double a = w.norm();
@@ -327,7 +303,7 @@ TEST_CASE("LM: OpenCV's fisheye calibration test (JY corners, KB4) from default 
           "[optim][data]") {
   const auto dir = test::requireData("opencv_fisheye_jy");
   Kb4Calibration c;
-  c.img = readOpenCvViews((dir / "left.xml").string());
+  c.img = test::readOpenCvViews((dir / "left.xml").string());
   REQUIRE(c.img.size() == 34);
   for (int j = 0; j < 6; ++j)  // 8 x 6 corners, x fastest, 0.0244 m (stored as floats)
     for (int i = 0; i < 8; ++i)

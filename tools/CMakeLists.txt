@@ -25,6 +25,14 @@ if(F6D_BUILD_TESTS AND TARGET f6d-stereo AND TARGET f6d-eval-stereo AND TARGET f
   endforeach()
 endif()
 
+if(F6D_BUILD_TESTS AND TARGET f6d-calibrate AND TARGET f6d-demo)
+  add_test(NAME tool_f6d_calibrate
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/tools/calibrate_tool.sh
+                   $<TARGET_FILE_DIR:f6d-calibrate> ${F6D_DATA_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/test-calibrate)
+  set_tests_properties(tool_f6d_calibrate PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+endif()
+
 if(F6D_BUILD_TESTS AND TARGET f6d-track AND TARGET f6d-demo)
   add_test(NAME tool_f6d_track
            COMMAND bash ${PROJECT_SOURCE_DIR}/tests/tools/track_tool.sh

@@ -51,6 +51,11 @@
 #include "f6d/pipeline/stereo_pipeline.hpp"
 #include "f6d/pipeline/triangulation.hpp"
 
+#include "f6d/calib/board_views.hpp"
+#include "f6d/calib/calibrate.hpp"
+#include "f6d/calib/chessboard.hpp"
+#include "f6d/calib/corner_refine.hpp"
+#include "f6d/calib/model_conversion.hpp"
 #include "f6d/filter/filter_bank.hpp"
 #include "f6d/filter/measurement.hpp"
 #include "f6d/motion/ego_motion.hpp"

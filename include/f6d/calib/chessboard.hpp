@@ -519,29 +519,70 @@ class ChessboardDetector {
     place(0, -1, jm);
     place(1, 0, ip);
     place(-1, 0, im);
-    // Grow until nothing changes.
+    // Grow until nothing changes: cells predicted from two or more directions first (inside
+    // the grid), a single extrapolation only when no such cell is left. Corners far from where
+    // their neighbours put them are dropped and their cells grown again.
+    if (!growLoop()) return true;
+    if (dropStrays()) growLoop();
+    return true;
+  }
+
+  // One growth to the end; false when the grid became larger than any board placement.
+  bool growLoop() {
     const int maxext = std::max(board_.rows, board_.cols);
-    for (int round = 0; round < 4 * maxext; ++round) {
+    int min_support = 2;
+    for (int round = 0; round < 8 * maxext; ++round) {
       bool changed = false;
-      int i0 = imin_, i1 = imax_, j0 = jmin_, j1 = jmax_;
+      const int i0 = imin_, i1 = imax_, j0 = jmin_, j1 = jmax_;
       for (int i = i0 - 1; i <= i1 + 1; ++i)
         for (int j = j0 - 1; j <= j1 + 1; ++j) {
           if (!inRange(i, j) || at(i, j).k >= 0) continue;
           Eigen::Vector2d pred;
           double spacing;
-          if (!predict(i, j, pred, spacing)) continue;
-          const int k =
+          int support = 0;
+          if (!predict(i, j, pred, spacing, support) || support < min_support) continue;
+          int k =
               nearest(pred, p_.search * spacing, [&](int q) { return fitsNeighbours(i, j, q); });
-          int kk = k;
-          if (kk < 0) kk = probe(pred, p_.search * spacing);
-          if (kk < 0 || !fitsNeighbours(i, j, kk)) continue;
-          place(i, j, kk);
+          if (k < 0) k = probe(pred, p_.search * spacing);
+          if (k < 0 || !fitsNeighbours(i, j, k)) continue;
+          place(i, j, k);
           changed = true;
-          if (imax_ - imin_ + 1 > maxext + 2 || jmax_ - jmin_ + 1 > maxext + 2) return true;
+          if (imax_ - imin_ + 1 > maxext + 2 || jmax_ - jmin_ + 1 > maxext + 2) return false;
         }
-      if (!changed) break;
+      if (changed) {
+        min_support = 2;
+      } else if (min_support == 2) {
+        min_support = 1;
+      } else {
+        break;
+      }
     }
     return true;
+  }
+
+  // Drops corners more than 0.3 spacings from their neighbours' prediction (a stray saddle
+  // taken by an extrapolation); true when one was dropped.
+  bool dropStrays() {
+    bool dropped = false;
+    // A corner far from where its neighbours put it (a stray saddle taken by an
+    // extrapolation) is dropped.
+    for (int i = imin_; i <= imax_; ++i)
+      for (int j = jmin_; j <= jmax_; ++j) {
+        if (!has(i, j)) continue;
+        const int k = at(i, j).k;
+        at(i, j).k = -1;
+        Eigen::Vector2d pred;
+        double spacing;
+        int support = 0;
+        const bool ok = predict(i, j, pred, spacing, support);
+        at(i, j).k = k;
+        if (ok && support >= 2 && (cand_[k].uv - pred).norm() > 0.3 * spacing) {
+          at(i, j).k = -1;
+          in_grid_[k] = 0;
+          dropped = true;
+        }
+      }
+    return dropped;
   }
 
   // Candidate kk fits at (i, j): along the grid from every assigned 4-neighbour, alternating
@@ -612,7 +653,7 @@ class ChessboardDetector {
   }
 
   // Predicted position of (i, j) from assigned neighbours; false without support.
-  bool predict(int i, int j, Eigen::Vector2d& pred, double& spacing) {
+  bool predict(int i, int j, Eigen::Vector2d& pred, double& spacing, int& support) {
     Eigen::Vector2d sum = Eigen::Vector2d::Zero();
     double ssum = 0.0;
     int n = 0;
@@ -638,6 +679,7 @@ class ChessboardDetector {
         ssum += 0.5 * ((a - d).norm() + (b - d).norm());
         ++n;
       }
+    support = n;
     if (n == 0) return false;
     pred = sum / n;
     spacing = ssum / n;
@@ -740,7 +782,7 @@ class ChessboardDetector {
     if (n < 2 || checked * 2 < n) return Side::kUnknown;
     if (squares_bad > 0 || squares_alt * 5 < checked * 4) return Side::kUnknown;
     if (margin_white * 5 >= checked * 4) return Side::kBorder;
-    if (margin_alt * 5 >= checked * 3) return Side::kContinues;
+    if (margin_alt * 10 >= checked * 9 && checked >= 3) return Side::kContinues;
     return Side::kUnknown;
   }
   // Colour of the square spanned by corner (ia, ja) and (ib, jb) (diagonal), grown indices.
