@@ -485,3 +485,24 @@ TEST_CASE("writers: models the formats cannot hold, atomic files", "[io][calib]"
   }
   CHECK(files == 3);
 }
+
+TEST_CASE("readAnyRig: f6d rig, Kalibr camchain and OpenCV YAML told apart", "[io][calib]") {
+  const auto dir = f6d::test::scratchDir("calib-any");
+  const Kb4Rig rig = testRig(0.01, -0.02, 0.005, Eigen::Vector3d(0.0632, 0.0005, -0.0004));
+  const auto f6d_path = (dir / "rig.yaml").string();
+  io::writeRig(f6d_path, rig);
+  checkSameRig(std::get<Kb4Rig>(io::readAnyRig(f6d_path)), rig, 1e-12);
+  const auto cv_path = (dir / "stereo.yml").string();
+  io::writeOpenCvFisheyeStereo(cv_path, rig);
+  checkSameRig(std::get<Kb4Rig>(io::readAnyRig(cv_path)), rig, 1e-12);
+  const auto kalibr_path = (dir / "camchain.yaml").string();
+  writeText(kalibr_path, kalibrCamchain("equi"));
+  const Kb4Rig k = std::get<Kb4Rig>(io::readAnyRig(kalibr_path));
+  CHECK(k.left.params()[0] == kTumViCam0[0]);
+  const auto other = (dir / "other.yaml").string();
+  writeText(other, "foo: 1\n");
+  CHECK_THAT(errorOf([&] { io::readAnyRig(other); }),
+             Catch::Contains("other.yaml") && Catch::Contains("Kalibr"));
+  CHECK_THAT(errorOf([&] { io::readAnyRig((dir / "x.json").string()); }),
+             Catch::Contains("readBasaltCalibration"));
+}

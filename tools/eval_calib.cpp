@@ -138,7 +138,7 @@ int run(const Options& o) {
 
   // Detection against the truth.
   int usable = 0, found_usable = 0, found = 0, wrong_grids = 0, far_theta = 0;
-  double e_det = 0, e_model = 0, e_grad = 0;
+  double e_det = 0, e_model = 0, e_grad = 0, e_model_centred = 0;
   int n_det = 0, n_model = 0, n_grad = 0, model_failed = 0;
   std::vector<int> rot(static_cast<std::size_t>(2 * P), -1);
   for (int i = 0; i < 2 * P; ++i) {
@@ -172,9 +172,13 @@ int run(const Options& o) {
         e_det += (v.detection.corners[static_cast<std::size_t>(k)] - truthOf(k).uv).squaredNorm();
         ++n_det;
       }
+    Eigen::Vector2d mean_err = Eigen::Vector2d::Zero();
+    for (const auto& c : v.corners) mean_err += c.uv - truthOf(c.index).uv;
+    if (!v.corners.empty()) mean_err /= static_cast<double>(v.corners.size());
     for (const auto& c : v.corners) {
       const auto& tc = truthOf(c.index);
       e_model += (c.uv - tc.uv).squaredNorm();
+      e_model_centred += (c.uv - tc.uv - mean_err).squaredNorm();
       ++n_model;
       const Eigen::Vector3d& p = tc.p_cam;
       far_theta += std::atan2(std::hypot(p.x(), p.y()), p.z()) > 85.0 * kPi / 180.0;
@@ -201,6 +205,10 @@ int run(const Options& o) {
       "corner error vs truth (RMS per corner, px): detector %.4f, corner model %.4f, "
       "gradient %.4f\n",
       std::sqrt(e_det / std::max(1, n_det)), rms_model, std::sqrt(e_grad / std::max(1, n_grad)));
+  std::printf(
+      "corner model error with each view's mean error removed: %.4f px (the shared "
+      "part moves the board pose)\n",
+      std::sqrt(e_model_centred / std::max(1, n_model)));
 
   // Stereo: aligned indices, then calibration.
   std::vector<calib::CornerList> L, R;

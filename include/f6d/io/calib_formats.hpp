@@ -20,6 +20,7 @@
 
 #include <cmath>
 #include <cstddef>
+#include <filesystem>
 #include <locale>
 #include <sstream>
 #include <string>
@@ -441,6 +442,28 @@ inline void writeRosCameraInfoPair(const std::string& left_path, const std::stri
 }
 inline void writeOpenCvFisheyeStereo(const std::string& path, const AnyStereoRig& rig) {
   std::visit([&](const auto& r) { writeOpenCvFisheyeStereo(path, r); }, rig);
+}
+
+/// @brief Reads a stereo rig from any YAML calibration file the library knows, told apart by
+/// its keys: a fisheye6d rig file (`f6d_rig`), a Kalibr camchain (`cam0`, `cam1`) or OpenCV
+/// fisheye stereo YAML (`K1`, `D1`, ...). basalt's JSON needs f6d/io/basalt_json.hpp
+/// (readBasaltCalibration); a `.json` path here gets a FormatError that says so.
+inline AnyStereoRig readAnyRig(const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  if (ext == ".json")
+    throw FormatError(
+        f6d::detail::concat("rig file '", path,
+                            "': a JSON calibration (basalt) is read by readBasaltCalibration in "
+                            "f6d/io/basalt_json.hpp (target f6d::json)"));
+  const std::string text = detail::readText(path);
+  if (text.find("f6d_rig") != std::string::npos) return readRig(path);
+  if (text.find("%YAML:1.0") != std::string::npos || text.find("K1:") != std::string::npos)
+    return readOpenCvFisheyeStereo(path);
+  if (text.find("cam0:") != std::string::npos) return readKalibrCamchain(path);
+  throw FormatError(f6d::detail::concat(
+      "rig file '", path,
+      "': neither a fisheye6d rig file (f6d_rig), a Kalibr camchain (cam0, cam1) nor OpenCV "
+      "fisheye stereo YAML (K1, D1, K2, D2, R, T)"));
 }
 
 }  // namespace f6d::io
