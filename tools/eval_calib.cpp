@@ -12,8 +12,9 @@
 // point), stereo index agreement, the corner error against the truth of
 // the detector, the corner-model fit and the gradient refiner, then the stereo calibration from
 // the default initial values: RMS against the noise floor (the refined corners' error against
-// the truth, times sqrt(1 - parameters / residuals)), focal length, principal point and
-// baseline errors. Exit codes: 0 success, 1 error, 2 bad usage.
+// the truth, times sqrt(1 - parameters / residuals); and the same error with each view's mean
+// removed, the part a board pose absorbs), focal length, principal point and baseline errors. Exit
+// codes: 0 success, 1 error, 2 bad usage.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -205,10 +206,11 @@ int run(const Options& o) {
       "corner error vs truth (RMS per corner, px): detector %.4f, corner model %.4f, "
       "gradient %.4f\n",
       std::sqrt(e_det / std::max(1, n_det)), rms_model, std::sqrt(e_grad / std::max(1, n_grad)));
+  const double rms_model_centred = std::sqrt(e_model_centred / std::max(1, n_model));
   std::printf(
       "corner model error with each view's mean error removed: %.4f px (the shared "
       "part moves the board pose)\n",
-      std::sqrt(e_model_centred / std::max(1, n_model)));
+      rms_model_centred);
 
   // Stereo: aligned indices, then calibration.
   std::vector<calib::CornerList> L, R;
@@ -248,9 +250,13 @@ int run(const Options& o) {
   const double ms_cal = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
   const double floor = rms_model * std::sqrt(1.0 - static_cast<double>(cal.num_parameters) /
                                                        std::max(1, cal.num_residuals));
-  std::printf("calibration RMS %.4f px, noise floor %.4f px (ratio %.3f), %d iterations, %s\n",
-              cal.rms, floor, cal.rms / floor, cal.iterations,
-              cal.converged ? "converged" : "NOT converged");
+  const double floor_views = rms_model_centred;
+  std::printf(
+      "calibration RMS %.4f px, %d iterations, %s; noise floor %.4f px if the corner "
+      "errors were independent (ratio %.3f), %.4f px without each view's shared error "
+      "(ratio %.3f)\n",
+      cal.rms, cal.iterations, cal.converged ? "converged" : "NOT converged", floor,
+      cal.rms / floor, floor_views, cal.rms / floor_views);
   if constexpr (std::is_same_v<Model, Equidistant<double>>) {
     for (int c = 0; c < 2; ++c) {
       const auto& est = c == 0 ? cal.left : cal.right;
