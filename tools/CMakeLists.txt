@@ -11,6 +11,10 @@ foreach(src IN LISTS F6D_TOOL_SOURCES)
   if(TARGET f6d::yaml)
     target_link_libraries(${exe} PRIVATE f6d::yaml)
   endif()
+  if(TARGET f6d::json)
+    target_link_libraries(${exe} PRIVATE f6d::json)
+    target_compile_definitions(${exe} PRIVATE F6D_TOOLS_HAVE_JSON=1)
+  endif()
 endforeach()
 
 # End-to-end tests of the tools (tests/tools/*.sh; exit code 77 = skipped, data missing).

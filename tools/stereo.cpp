@@ -29,7 +29,6 @@
 #include "f6d/camera/rectified_stereo.hpp"
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
-#include "f6d/io/calib_formats.hpp"
 #include "f6d/io/cloud_ply.hpp"
 #include "f6d/io/image_io.hpp"
 #include "f6d/io/ply.hpp"
@@ -49,6 +48,7 @@
 #include "f6d/viz/disparity.hpp"
 #include "f6d/viz/draw.hpp"
 #include "tool_args.hpp"
+#include "tool_rig.hpp"
 
 using namespace f6d;
 using namespace f6d::stereo;
@@ -66,7 +66,7 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
   --matcher sgm|zssd       Semi-Global Matching (default) or hierarchical zero-mean SSD
 
  rig (fisheye or any lens of f6d: pinhole, equidistant, kb4, ds; docs/rig_file.md):
-  --rig FILE               rig file: fisheye6d (YAML), Kalibr camchain or OpenCV fisheye YAML
+  --rig FILE               rig file: fisheye6d YAML, Kalibr camchain, OpenCV YAML or basalt JSON
   --opencv-rig FILE        OpenCV fisheye stereo FileStorage YAML (K1 D1 K2 D2 R T); image size
                            from the images
   --ros-info L.yaml R.yaml pair of ROS camera_info YAML files
@@ -657,7 +657,7 @@ void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Image<std::ui
 }
 
 io::AnyStereoRig loadRig(const Options& o, Size image_size) {
-  if (!o.rig.empty()) return io::readAnyRig(o.rig);
+  if (!o.rig.empty()) return tools::readToolRig(o.rig);
   if (!o.opencv_rig.empty()) return io::readOpenCvFisheyeStereo(o.opencv_rig, image_size);
   return io::readRosCameraInfoPair(o.ros_left, o.ros_right);
 }

@@ -31,12 +31,12 @@
 #include "f6d/core/atomic_file.hpp"
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
-#include "f6d/io/calib_formats.hpp"
 #include "f6d/io/image_io.hpp"
 #include "f6d/vision/six_d_vision.hpp"
 #include "f6d/viz/draw.hpp"
 #include "f6d/viz/motion.hpp"
 #include "tool_args.hpp"
+#include "tool_rig.hpp"
 
 using namespace f6d;
 
@@ -48,7 +48,7 @@ const char* kUsage =
 6D Vision over a fisheye stereo sequence: every feature's position and velocity over ground
 (vehicle frame: x left, y up, z forward) and the moving objects of every frame.
 
-  --rig FILE          rig file: fisheye6d (YAML, docs/rig_file.md), Kalibr camchain or OpenCV YAML
+  --rig FILE          rig file: fisheye6d (YAML), Kalibr camchain, OpenCV YAML or basalt JSON
   --left PATTERN      left images, a glob pattern in quotes ('DIR/left_*.png'), sorted by name
   --right PATTERN     right images, as many as left ones
   --fps F             frame rate (time of frame k = k / F)
@@ -332,7 +332,7 @@ int main(int argc, char** argv) {
               lefts.size(), " frames");
       for (const auto& row : t) odometry.push_back(Odometry{row[0], row[1]});
     }
-    const io::AnyStereoRig any = io::readAnyRig(o.rig);
+    const io::AnyStereoRig any = tools::readToolRig(o.rig);
     return std::visit(
         [&](const auto& rig) -> int {
           using Camera = std::decay_t<decltype(rig.left)>;

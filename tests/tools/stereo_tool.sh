@@ -74,6 +74,11 @@ RIG
     expect 1 "missing key" "$S" "$mb/im2.png" "$mb/im6.png" --rig incomplete.yaml
     expect 1 "no_such_rig.yaml" "$S" "$mb/im2.png" "$mb/im6.png" --rig no_such_rig.yaml
     expect 1 "is for 64x48 images" "$S" "$mb/im2.png" "$mb/im6.png" --rig small_rig.yaml
+    # basalt JSON through --rig: read (its image size is named), then refused for these images
+    t265="$data/fisheye_calibrations/t265_kb4_calib.basalt.json"
+    if [ -f "$t265" ]; then
+      expect 1 "is for 848x800 images" "$S" "$mb/im2.png" "$mb/im6.png" --rig "$t265"
+    fi
   fi
   ;;
 middlebury)
