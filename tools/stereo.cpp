@@ -85,8 +85,8 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
                            (CensusParams::lens_step; census costs)
   --ply-frame F            rectified (default: x right, y down, z forward) or vehicle (the
                            rig's mounting: x left, y up, z forward)
-  With a rig and no --preset the fisheye parameters are used (census center-symmetric 11x11,
-  8 paths, p1 16, p2 190, median; ZSSD window 9); later options override them.
+  With a rig and no --preset the fisheye preset is used (--preset fisheye); any preset
+  combines with a rig.
 
  point cloud:
   --ply PATH               cloud output (default with a rig: PREFIX.ply); --no-ply: none
@@ -96,11 +96,12 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
   --ascii                  ASCII PLY (default binary little endian)
 
  matching:
-  --preset NAME            accurate: census+gradient+xagg, 16 paths, p1 10, p2 120,
+  --preset NAME            accurate: census+gradient+xagg 9x7, 16 paths, p1 10, p2 120,
                            p2-gradient 20, uniqueness 10, lr 0.5, speckle 100, median, fill
                            (the parameter set of docs/stereo.md); fast: census 9x7, 8 paths,
-                           no median/fill.
-                           Later options override the preset.
+                           no median/fill; fisheye: census-cs 11x11, 8 paths, p1 16, p2 190,
+                           median, ZSSD window 9 (the default with a rig). Each preset sets
+                           every matcher option; later options override it.
   --cost NAME              census (default), census-cs (center-symmetric), census-mean,
                            census+gradient, census+gradient+xagg (cross-based aggregation,
                            L1 17, L2 9, vertical 5, 2 iterations), mi (hierarchical mutual information),
@@ -166,21 +167,58 @@ struct Options {
   bool rigMode() const { return !rig.empty() || !opencv_rig.empty() || !ros_left.empty(); }
 };
 
+const f6d::tools::CommandLine kCli("f6d-stereo", kUsage);
+
+/// Matcher defaults without a preset (census 9x7, 8 paths, the matcher's penalties).
+void fastPreset(Options& o) {
+  const Options defaults;
+  o.cost = "census";
+  o.window_w = defaults.window_w;
+  o.window_h = defaults.window_h;
+  o.step_x = o.step_y = 1;
+  o.paths = 8;
+  o.sgm = SgmParams();
+  o.p1_set = o.p2_set = false;
+  o.xagg = defaults.xagg;
+  o.zssd.window = defaults.zssd.window;
+}
+
 /// The parameters of presets.hpp for cylindrically rectified fisheye images.
 void fisheyePreset(Options& o) {
+  fastPreset(o);
   const auto p = presets::rectifiedFisheyeSgm();
   o.cost = p.cost.params().mode == CensusMode::CenterSymmetric ? "census-cs" : "census";
   o.window_w = p.cost.params().window_width;
   o.window_h = p.cost.params().window_height;
   o.step_x = p.cost.params().step_x;
   o.step_y = p.cost.params().step_y;
-  o.paths = 8;
   o.sgm = p.sgm;
   o.p1_set = o.p2_set = true;
   o.zssd.window = presets::rectifiedFisheyeZssd().window;
 }
 
-const f6d::tools::CommandLine kCli("f6d-stereo", kUsage);
+/// The `accurate` matcher of presets.hpp (census 9x7 + gradient over cross supports, 16 paths).
+void accuratePreset(Options& o) {
+  fastPreset(o);
+  o.cost = "census+gradient+xagg";
+  o.paths = 16;
+  o.sgm = presets::accurateSgmParams();
+  o.xagg = CrossAggregationParams::accuratePreset();
+  o.p1_set = o.p2_set = true;
+}
+
+/// Every matcher option a preset sets is set by each (a preset never inherits another's
+/// window or cost), so any preset combines with any rig.
+void applyPreset(Options& o, const std::string& name) {
+  if (name == "accurate")
+    accuratePreset(o);
+  else if (name == "fast")
+    fastPreset(o);
+  else if (name == "fisheye")
+    fisheyePreset(o);
+  else
+    kCli.usageError("--preset: accurate, fast or fisheye, got '" + name + "'");
+}
 
 Options parse(int argc, char** argv) {
   Options o;
@@ -211,20 +249,7 @@ Options parse(int argc, char** argv) {
           o.cost != "census+mi")
         kCli.usageError("--cost: unknown cost '" + o.cost + "'");
     } else if (a == "--preset") {
-      const std::string pr = value();
-      if (pr == "accurate") {
-        o.cost = "census+gradient+xagg";
-        o.paths = 16;
-        o.sgm = presets::accurateSgmParams();
-        o.xagg = CrossAggregationParams::accuratePreset();
-        o.p1_set = o.p2_set = true;
-      } else if (pr == "fast") {
-        o.cost = "census";
-        o.paths = 8;
-        o.sgm = SgmParams();
-      } else {
-        kCli.usageError("--preset: accurate or fast");
-      }
+      applyPreset(o, value());
     } else if (a == "--window") {
       const std::string v = value();
       if (std::sscanf(v.c_str(), "%dx%d", &o.window_w, &o.window_h) != 2)

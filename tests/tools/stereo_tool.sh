@@ -96,6 +96,16 @@ middlebury)
   [ -n "$bad" ] || fail "no nonocc bad1 in the JSON"
   awk -v b="$bad" 'BEGIN { exit !(b < 2.0) }' || fail "venus bad-1 $bad % >= 2 %"
   echo "ok: venus bad-1 (non-occluded) $bad %"
+  # The other presets without a rig (measured 5.6 % fast, 3.0 % fisheye).
+  for preset in fast fisheye; do
+    "$S" "$mb/im2.png" "$mb/im6.png" -o "venus_$preset" --preset "$preset" --dmax 32 --quiet ||
+      fail "f6d-stereo --preset $preset"
+    "$bin/f6d-eval-stereo" "venus_$preset.pfm" --middlebury "$mb" --json >eval.txt ||
+      fail "f6d-eval-stereo ($preset)"
+    bad=$(tail -n 1 eval.txt | sed -n 's/.*"nonocc":{[^}]*"bad1":\([0-9.eE+-]*\).*/\1/p')
+    awk -v b="${bad:-100}" 'BEGIN { exit !(b < 8.0) }' || fail "venus --preset $preset bad-1 $bad %"
+    echo "ok: venus --preset $preset bad-1 (non-occluded) $bad %"
+  done
   ;;
 demo)
   "$bin/f6d-demo" --out demo --scale 0.5 --frames 0 >demo.txt || fail "f6d-demo"
@@ -109,6 +119,20 @@ demo)
   a=$(ply_vertices tool.ply) b=$(ply_vertices demo/cloud_sgm.ply)
   [ -n "$a" ] && [ "$a" = "$b" ] || fail "cloud sizes differ: tool $a, demo $b"
   echo "ok: disparity identical to the demo's, $a points"
+  # Every preset combines with the rig; fisheye is the rig's default.
+  for preset in fast accurate fisheye; do
+    "$S" demo/left.png demo/right.png --rig demo/rig.yaml -o "rig_$preset" --size 814x200 \
+      --preset "$preset" --quiet || fail "f6d-stereo --rig --preset $preset"
+    for f in "rig_$preset.pfm" "rig_$preset.ply"; do [ -s "$f" ] || fail "$f not written"; done
+    n=$(ply_vertices "rig_$preset.ply")
+    [ "${n:-0}" -gt 50000 ] || fail "--preset $preset: ${n:-no} points of 162800"
+    echo "ok: --rig --preset $preset, $n points"
+  done
+  cmp rig_fisheye.pfm tool.pfm || fail "--preset fisheye differs from the rig's default"
+  if cmp -s rig_fast.pfm tool.pfm || cmp -s rig_accurate.pfm tool.pfm; then
+    fail "a preset changed nothing"
+  fi
+  expect 2 "--preset: accurate, fast or fisheye" "$S" a.png b.png --rig a.yaml --preset bogus
   # Matching relative to the road: runs, writes everything, and changes the disparity.
   "$S" demo/left.png demo/right.png --rig demo/rig.yaml -o warp --size 814x200 --ground-warp \
     --no-ply || fail "f6d-stereo --ground-warp"
