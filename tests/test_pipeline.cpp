@@ -410,9 +410,15 @@ TEST_CASE("point covariance: Jacobian propagation of 0.5 px disparity noise") {
   const auto& res = pipe.process(f.frame.left, f.frame.right);
   REQUIRE(res.cloud.size() > 1000);
   const auto geo = pipe.geometry();
-  const double su = 1.0 / std::sqrt(12.0), sd = 0.5;
+  const double su = 1.0 / std::sqrt(12.0);
+  int low_confidence = 0;
   for (std::size_t i = 0; i < res.cloud.size(); i += 97) {
     const f6d::CloudPoint& c = res.cloud.points[i];
+    // s_d = 0.5 px widened by the matcher's confidence (gain 1): 0.5 .. 1 px.
+    REQUIRE(c.confidence > 0);  // filled pixels stay out of the cloud
+    REQUIRE(c.confidence == res.confidence(int(c.u), int(c.v)));
+    const double sd = 0.5 * (1.0 + (1.0 - c.confidence / 255.0));
+    low_confidence += c.confidence < 128;
     // Central differences of triangulate() give the Jacobian.
     Eigen::Matrix3d J;
     const Eigen::Vector3d uvd(c.u, c.v, c.disparity);
@@ -436,6 +442,7 @@ TEST_CASE("point covariance: Jacobian propagation of 0.5 px disparity noise") {
     F6D_CHECK_NEAR((res.cloud.covarianceVehicle(i).cast<double>() - R * C * R.transpose()).norm(),
                    0.0, 1e-4 * C.norm());
   }
+  CHECK(low_confidence > 0);  // the widening was exercised
   // PLY vertices: sigma_z is the z standard deviation of the chosen frame.
   std::vector<f6d::io::PlyPoint> ply;
   f6d::cloudToPly(res.cloud, f6d::CloudFrame::kVehicle, ply);
@@ -444,6 +451,37 @@ TEST_CASE("point covariance: Jacobian propagation of 0.5 px disparity noise") {
                  1e-4 * ply[0].sigma_z);
   CHECK(ply[0].p == res.cloud.points[0].p_vehicle);
   CHECK(ply[0].grey == res.cloud.points[0].grey);
+}
+
+TEST_CASE("filled disparities: marked, out of depth, range and cloud unless asked for") {
+  const Fixture& f = fixture();
+  auto p = smallParams<SgmConfig>();
+  p.matcher.sgm.post.fill_holes = true;
+  f6d::StereoPipeline<SgmConfig> pipe(f.rig, p);
+  f6d::StereoFrameResult res;
+  pipe.process(f.frame.left, f.frame.right, res);
+  long filled = 0, measured = 0;
+  for (int y = 0; y < res.disparity.height(); ++y)
+    for (int x = 0; x < res.disparity.width(); ++x) {
+      const bool is_filled = f6d::stereo::isFilled(res.disparity, res.confidence.view(), x, y);
+      filled += is_filled;
+      measured += res.disparity.valid(x, y) && !is_filled;
+      if (is_filled) CHECK(std::isnan(res.depth(x, y)));
+      if (!res.disparity.valid(x, y)) CHECK(res.confidence(x, y) == 0);
+    }
+  REQUIRE(filled > 100);
+  REQUIRE(measured > 1000);
+  CHECK(long(res.cloud.size()) <= measured);
+  for (const f6d::CloudPoint& c : res.cloud.points) REQUIRE(c.confidence > 0);
+  p.triangulation.include_filled = true;
+  f6d::StereoPipeline<SgmConfig> with(f.rig, p);
+  f6d::StereoFrameResult all;
+  with.process(f.frame.left, f.frame.right, all);
+  CHECK(all.cloud.size() > res.cloud.size());
+  long zero = 0;
+  for (const f6d::CloudPoint& c : all.cloud.points) zero += c.confidence == 0;
+  CHECK(zero > 0);
+  CHECK(long(all.cloud.size()) - zero == long(res.cloud.size()));
 }
 
 TEST_CASE("pipeline output does not depend on the thread count") {

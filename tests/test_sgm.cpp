@@ -83,12 +83,20 @@ static_assert(checkMatchingCost<CensusCost>());
 template <int Paths, class Cost = CensusCost>
 void runMatcher(Isa isa, const Image<std::uint8_t>& l, const Image<std::uint8_t>& r,
                 const DisparityRange& range, const SgmParams& p, DisparityImage& d,
-                DisparityImage& dr, Cost cost = Cost()) {
+                DisparityImage& dr, Cost cost = Cost(), Image<std::uint8_t>* conf = nullptr) {
   SemiGlobalMatcher<Cost, Paths> sgm(p, cost, isa);
   REQUIRE(sgm.isa() == isa);
   sgm.compute(l, r, range, d);
   dr.resize(d.width(), d.height());
   dr.view().copyFrom(sgm.rightDisparity().view());
+  if (conf) *conf = sgm.confidence();
+}
+
+bool sameImage(const Image<std::uint8_t>& a, const Image<std::uint8_t>& b) {
+  if (a.size() != b.size()) return false;
+  for (int y = 0; y < a.height(); ++y)
+    if (!std::equal(a.row(y), a.row(y) + a.width(), b.row(y))) return false;
+  return true;
 }
 
 DisparityRange randomRange(int w, std::mt19937& rng) {
@@ -131,7 +139,8 @@ void checkIsasAgree(const SgmParams& p, unsigned seed, Cost cost = Cost()) {
     const int saved = numThreads();
     setNumThreads(2 - variant % 2);
     DisparityImage d0, r0;
-    runMatcher<Paths, Cost>(Isa::Scalar, l, r, range, p, d0, r0, cost);
+    Image<std::uint8_t> c0;
+    runMatcher<Paths, Cost>(Isa::Scalar, l, r, range, p, d0, r0, cost, &c0);
     if (variant < 2) CHECK(d0.countValid() > std::size_t(w * h / 10));
     CHECK(r0.countValid() > 0);
     // Every instruction set this build and CPU can run (f6d::usableIsas()), bit for bit.
@@ -139,10 +148,12 @@ void checkIsasAgree(const SgmParams& p, unsigned seed, Cost cost = Cost()) {
       if (isa == Isa::Scalar) continue;
       setNumThreads(1 + variant);
       DisparityImage d1, r1;
-      runMatcher<Paths, Cost>(isa, l, r, range, p, d1, r1, cost);
+      Image<std::uint8_t> c1;
+      runMatcher<Paths, Cost>(isa, l, r, range, p, d1, r1, cost, &c1);
       INFO(isaName(isa) << " variant " << variant << " threads " << (1 + variant));
       CHECK(sameDisparity(d0, d1));
       CHECK(sameDisparity(r0, r1));
+      CHECK(sameImage(c0, c1));
     }
     setNumThreads(saved);
   }
@@ -222,6 +233,68 @@ TEST_CASE("SGM with hole filling: a box in front of a plane", "[sgm]") {
     for (int x = 56; x < 68; ++x)
       if (sc.occluded(x, y)) occl_bg += std::abs(d.at(x, y) - 6.0f) <= 1.0f;
   CHECK(double(occl_bg) / double(occl) > 0.9);
+}
+
+TEST_CASE("SGM confidence: orders the errors, 0 where no disparity, marks filled pixels",
+          "[sgm][confidence]") {
+  std::mt19937 rng(5);
+  Image<std::uint8_t> l, r;
+  const int w = 240, h = 120;
+  const StereoScene sc = f6d::test::planeScene(w, h, 20.0, 0.1, 0.05, 77);
+  l = sc.left;
+  r = sc.right;
+  // Noise that grows from the left to the right edge: matches get harder across the image.
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      std::normal_distribution<float> noise(0.f, 2.f + 90.f * float(x) / float(w));
+      r(x, y) = std::uint8_t(std::clamp(int(std::lround(r(x, y) + noise(rng))), 0, 255));
+    }
+  SgmParams p;
+  p.uniqueness = 0;  // keep the ambiguous winners, so that the confidence has work to do
+  SemiGlobalMatcher<CensusCost, 8> sgm(p);
+  DisparityImage d;
+  sgm.compute(l, r, 0, 48, d);
+  const Image<std::uint8_t>& c = sgm.confidence();
+  REQUIRE(c.size() == d.size());
+  // Error rate (|d - truth| > 1) of the pixels in the lower and upper confidence halves.
+  std::vector<int> confs;
+  for (int y = 4; y < h - 4; ++y)
+    for (int x = 4; x < w - 4; ++x) {
+      CHECK((c(x, y) == 0) == !d.valid(x, y));  // no filling: 0 exactly where no disparity
+      if (d.valid(x, y) && std::isfinite(sc.gt(x, y)) && !sc.occluded(x, y))
+        confs.push_back(c(x, y));
+    }
+  REQUIRE(confs.size() > 10000);
+  std::nth_element(confs.begin(), confs.begin() + long(confs.size() / 2), confs.end());
+  const int median = confs[confs.size() / 2];
+  long lo_n = 0, lo_bad = 0, hi_n = 0, hi_bad = 0;
+  for (int y = 4; y < h - 4; ++y)
+    for (int x = 4; x < w - 4; ++x) {
+      if (!d.valid(x, y) || !std::isfinite(sc.gt(x, y)) || sc.occluded(x, y)) continue;
+      const bool bad = std::abs(d.at(x, y) - sc.gt(x, y)) > 1.0f;
+      if (c(x, y) > median) {
+        ++hi_n;
+        hi_bad += bad;
+      } else {
+        ++lo_n;
+        lo_bad += bad;
+      }
+    }
+  REQUIRE(hi_n > 1000);
+  REQUIRE(lo_n > 1000);
+  const double hi_rate = double(hi_bad) / double(hi_n), lo_rate = double(lo_bad) / double(lo_n);
+  INFO("bad-1 above the median confidence " << hi_rate << ", at or below " << lo_rate);
+  CHECK(lo_rate > 0.01);
+  CHECK(hi_rate < 0.5 * lo_rate);
+  // Hole filling: every pixel gets a disparity; the filled ones keep confidence 0.
+  p.post.fill_holes = true;
+  sgm.setParams(p);
+  sgm.compute(l, r, 0, 48, d);
+  REQUIRE(d.countValid() == std::size_t(w) * std::size_t(h));
+  long filled = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) filled += isFilled(d, sgm.confidence().view(), x, y);
+  CHECK(filled > 100);
 }
 
 TEST_CASE("SGM: every usable ISA is bit-exact with the scalar reference (uint8 paths)",

@@ -58,7 +58,9 @@ namespace {
 const char* kUsage = R"(usage: f6d-stereo LEFT RIGHT [options]
        f6d-stereo LEFT RIGHT (--rig FILE | --opencv-rig FILE | --ros-info L.yaml R.yaml) [options]
 Dense disparity (left image is the reference) by Semi-Global Matching or hierarchical ZSSD.
-Writes PREFIX.pfm (pixels, +inf = no disparity) and PREFIX.png (coloured, unmatched dark green).
+Writes PREFIX.pfm (pixels, +inf = no disparity), PREFIX.png (coloured, unmatched dark green)
+and PREFIX_confidence.pfm (SGM: per-pixel confidence in [0, 1]; 0 where there is no
+disparity or where hole filling gave one).
 Without a rig the pair must be rectified already; with one it is rectified first and
 PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply are written too.
 
@@ -94,6 +96,9 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
   --cx X --cy Y            (m) for the cloud; principal point (default: the image centre)
   --max-range M            leave points farther than M metres out of the cloud
   --ascii                  ASCII PLY (default binary little endian)
+  --cloud-filled           also triangulate the disparities hole filling added (--fill, the
+                           accurate preset); by default they are in PREFIX.pfm and the
+                           pictures only (PREFIX_confidence.pfm: 0 there)
 
  matching:
   --preset NAME            accurate: census+gradient+xagg 9x7, 16 paths, p1 10, p2 120,
@@ -158,7 +163,7 @@ struct Options {
   double lens_step = 0.0;
   // Point cloud.
   std::string ply;
-  bool no_ply = false, ascii = false;
+  bool no_ply = false, ascii = false, cloud_filled = false;
   double focal = 0.0, baseline = 0.0;
   double cx = std::numeric_limits<double>::quiet_NaN();
   double cy = std::numeric_limits<double>::quiet_NaN();
@@ -380,6 +385,8 @@ Options parse(int argc, char** argv) {
         kCli.usageError("--ply-frame: rectified or vehicle, got '" + o.ply_frame + "'");
     } else if (a == "--ply") {
       o.ply = value();
+    } else if (a == "--cloud-filled") {
+      o.cloud_filled = true;
     } else if (a == "--no-ply") {
       o.no_ply = true;
     } else if (a == "--ascii") {
@@ -463,6 +470,7 @@ double msSince(Clock::time_point t0) {
 /// What one matching produced (both modes).
 struct Outputs {
   DisparityImage d, dr;
+  Image<std::uint8_t> confidence;  // empty: the matcher has none
   bool has_right = false;
   float vis_dmin = 0.f, vis_dmax = 64.f;  // colour scale of PREFIX.png
   std::string timing;                     // for the summary line
@@ -491,6 +499,7 @@ void run(const Options& o, const Image<std::uint8_t>& l, const Image<std::uint8_
   SemiGlobalMatcher<Cost, Paths> sgm(o.sgm, std::move(cost));
   sgm.compute(l, r, DisparityRange::uniform(l.width(), o.dmin, o.dmax), out.d);
   out.dr = sgm.rightDisparity();
+  out.confidence = sgm.confidence();
   out.has_right = true;
   const SgmTimings& t = sgm.timings();
   char buf[160];
@@ -554,11 +563,12 @@ void runRectified(const Options& o, const Image<std::uint8_t>& l, const Image<st
     const PinholeStereo<double> geometry(o.focal, o.focal, cx, cy, o.baseline);
     TriangulationOptions topt;
     topt.max_range = float(o.max_range);
+    topt.include_filled = o.cloud_filled;
     DisparityTriangulator<PinholeStereo<double>> tri(geometry, Eigen::Isometry3d::Identity(), topt,
                                                      l.size());
     PointCloud cloud;
     Image<float> depth, range;
-    tri.run(out.d, l.view(), cloud, depth, range);
+    tri.run(out.d, l.view(), cloud, depth, range, out.confidence.view());
     cloudToPly(cloud, CloudFrame::kRectified, out.cloud);
     out.has_cloud = true;
   }
@@ -594,11 +604,13 @@ void runPipeline(const Options& o, const StereoRig<typename Config::Camera>& rig
   p.range.max_disparities = o.dmax_set ? o.dmax : 0;
   p.matcher = mp;
   p.triangulation.max_range = float(o.max_range);
+  p.triangulation.include_filled = o.cloud_filled;
   Pipeline pipeline(rig, p);
   StereoFrameResult res;
   pipeline.prepareResult(res);  // buffers sized (and touched) before the timed frame
   pipeline.process(l, r, res);
   out.d = res.disparity;
+  if (denseConfidence(pipeline.matcher())) out.confidence = res.confidence;
   out.vis_dmin = 0.f;
   out.vis_dmax = float(std::max(1, pipeline.disparityRange().maxDisparity()));
   const StereoTimings& t = res.timings;
@@ -731,6 +743,13 @@ int main(int argc, char** argv) {
     viz::colorizeDisparity(out.d, out.vis_dmin, out.vis_dmax, c);
     io::writeImage(o.out + ".png", std::as_const(c).view());
     written.push_back(o.out + ".png");
+    if (!out.confidence.empty()) {
+      Image<float> cf(out.confidence.size());
+      for (int y = 0; y < cf.height(); ++y)
+        for (int x = 0; x < cf.width(); ++x) cf(x, y) = float(out.confidence(x, y)) / 255.f;
+      io::writePfm(o.out + "_confidence.pfm", std::as_const(cf).view());
+      written.push_back(o.out + "_confidence.pfm");
+    }
     if (o.rigMode()) {
       io::writeImage(o.out + "_left.png", std::as_const(ri.left).view());
       io::writeImage(o.out + "_right.png", std::as_const(ri.right).view());

@@ -25,6 +25,12 @@
 ///         // not allocate once the first frame has been seen
 ///     static std::size_t workspaceBytes(const M& m);  // working memory held now
 ///
+/// Optional:
+///
+///     static const Image<std::uint8_t>* confidence(const M& m);
+///         // the per-pixel confidence of the last compute() (0..255; 0 where no disparity
+///         // or a filled one: stereo::isFilled), or nullptr; f6d::denseConfidence(m) asks
+///
 /// Matchers that ignore the mask (SGM) are masked afterwards by the pipeline: a disparity whose
 /// left pixel or whose right footprint is outside the lens stays invalid.
 ///
@@ -123,6 +129,7 @@ struct DenseStereoTraits<stereo::SemiGlobalMatcher<Cost, Paths>> {
     m.compute(left, right, range, out);
   }
   static std::size_t workspaceBytes(const Matcher& m) { return m.workspaceBytes(); }
+  static const Image<std::uint8_t>* confidence(const Matcher& m) { return &m.confidence(); }
 };
 
 /// @brief Hierarchical zero-mean SSD correlation (the paper's local method).
@@ -195,7 +202,24 @@ struct HasDenseWorkspace<
     T, std::void_t<decltype(DenseStereoTraits<T>::workspaceBytes(std::declval<const T&>()))>>
     : std::true_type {};
 
+template <class T, class = void>
+struct HasDenseConfidence : std::false_type {};
+template <class T>
+struct HasDenseConfidence<
+    T, std::void_t<decltype(DenseStereoTraits<T>::confidence(std::declval<const T&>()))>>
+    : std::true_type {};
+
 }  // namespace detail
+
+/// The per-pixel confidence of M's last compute() (DenseStereoTraits<M>::confidence), nullptr
+/// when the matcher has none.
+template <class M>
+const Image<std::uint8_t>* denseConfidence(const M& m) {
+  if constexpr (detail::HasDenseConfidence<M>::value)
+    return DenseStereoTraits<M>::confidence(m);
+  else
+    return (void)m, nullptr;
+}
 
 /// @brief Compile-time check that M is a dense matcher the pipeline can drive; a failing
 /// static_assert names the missing piece. Use as `static_assert(checkDenseStereo<M>());`.

@@ -394,6 +394,10 @@ struct DenseStereoTraits<RoadAligned<M>> {
     m.compute(left, right, out);
   }
   static std::size_t workspaceBytes(const Matcher& m) { return m.workspaceBytes(); }
+  /// The inner matcher's (the left image is the reference of both).
+  static const Image<std::uint8_t>* confidence(const Matcher& m) {
+    return denseConfidence(m.matcher());
+  }
 };
 
 }  // namespace f6d

@@ -170,9 +170,13 @@ struct StereoFrameResult {
   std::uint64_t frame = 0;           ///< index of this frame (0 for the first processed)
   Image<std::uint8_t> left, right;   ///< rectified pair (fill value outside the lens)
   stereo::DisparityImage disparity;  ///< left disparity, 1/16 px, masked
-  Image<float> depth;                ///< Z in the left rectified frame (m), NaN: no point
-  Image<float> range;                ///< distance from the left camera (m), NaN: no point
-  PointCloud cloud;                  ///< raster order, rectified and vehicle coordinates
+  /// Per-pixel confidence of `disparity` (0..255, the matcher's; 255 wherever a matcher
+  /// without one found a disparity): 0 where there is none, and where the matcher's hole
+  /// filling gave one (stereo::isFilled; left out of depth, range and cloud by default).
+  Image<std::uint8_t> confidence;
+  Image<float> depth;  ///< Z in the left rectified frame (m), NaN: no point
+  Image<float> range;  ///< distance from the left camera (m), NaN: no point
+  PointCloud cloud;    ///< raster order, rectified and vehicle coordinates
   StereoTimings timings;
 };
 
@@ -250,8 +254,9 @@ class StereoPipeline {
     match(out.left, out.right, out.disparity);
     const auto t2 = Clock::now();
     maskDisparity(out.disparity);
+    takeConfidence(out.disparity, out.confidence);
     const auto t3 = Clock::now();
-    triangulator_.run(out.disparity, out.left, out.cloud, out.depth, out.range);
+    triangulator_.run(out.disparity, out.left, out.cloud, out.depth, out.range, out.confidence);
     const auto t4 = Clock::now();
     out.frame = frames_++;
     out.timings.remap_ms = ms(t0, t1);
@@ -290,12 +295,14 @@ class StereoPipeline {
     out.left.resize(s);
     out.right.resize(s);
     out.disparity.resize(s);
+    out.confidence.resize(s);
     out.depth.resize(s);
     out.range.resize(s);
     if (images) {
       out.left.fill(0);
       out.right.fill(0);
       out.disparity.setInvalid();
+      out.confidence.fill(0);
       out.depth.fill(0.f);
       out.range.fill(0.f);
     }
@@ -376,6 +383,20 @@ class StereoPipeline {
           }
         },
         8);
+  }
+
+  /// The matcher's confidence where the masked map has a disparity (255 without one), else 0.
+  void takeConfidence(const stereo::DisparityImage& disp, Image<std::uint8_t>& conf) const {
+    const Image<std::uint8_t>* mc = denseConfidence(*matcher_);
+    const bool usable = mc && mc->size() == disp.size();
+    const int W = disp.width(), H = disp.height();
+    for (int y = 0; y < H; ++y) {
+      const std::int16_t* d = disp.row(y);
+      const std::uint8_t* m = usable ? mc->row(y) : nullptr;
+      std::uint8_t* c = conf.row(y);
+      for (int x = 0; x < W; ++x)
+        c[x] = d[x] == stereo::kInvalidDisparity ? std::uint8_t(0) : m ? m[x] : std::uint8_t(255);
+    }
   }
 
   Params params_;

@@ -10,7 +10,9 @@
 /// Eq. 4 for a pinhole pair (Z = fu b / d). The covariance of p is first-order propagation of
 /// independent measurement noise, Sigma_p = J diag(s_u^2, s_v^2, s_d^2) J^T with s_d = 0.5 px
 /// by default (the paper assumes "a constant noise in disparity levels (about 0.5)"), and
-/// s_u = s_v = 1/sqrt(12) px (a position uniformly distributed over the pixel). With a
+/// s_u = s_v = 1/sqrt(12) px (a position uniformly distributed over the pixel), s_d widened
+/// by the matcher's per-pixel confidence when one is given (TriangulationOptions::
+/// confidence_sigma_gain; filled disparities are left out by default). With a
 /// cylindrical pair the constant disparity noise gives the correct, larger depth uncertainty
 /// towards the image edges (Section 5.1); vehicle-frame covariances are R Sigma_p R^T with
 /// R the rotation of T_vehicle_rect.
@@ -65,6 +67,11 @@ struct TriangulationOptions {
   /// Points farther than this (m, range from the left camera) stay out of the cloud (they are
   /// still in the depth and range images). +inf: keep all.
   float max_range = std::numeric_limits<float>::infinity();
+  /// Triangulate filled disparities too (confidence 0 where there is a disparity:
+  /// stereo::isFilled). Off: hole filling never reaches the depth, range and cloud.
+  bool include_filled = false;
+  /// s_d grows as the confidence c (0..255) falls: s_d (1 + gain (1 - c / 255)); 0: constant.
+  float confidence_sigma_gain = 1.f;
 
   /// Throws InvalidArgument naming the bad field.
   void validate() const {
@@ -73,6 +80,9 @@ struct TriangulationOptions {
     require(std::isfinite(pixel_sigma) && pixel_sigma >= 0.f,
             "TriangulationOptions: pixel_sigma must be finite and >= 0, got ", pixel_sigma);
     require(max_range > 0.f, "TriangulationOptions: max_range must be > 0, got ", max_range);
+    require(std::isfinite(confidence_sigma_gain) && confidence_sigma_gain >= 0.f,
+            "TriangulationOptions: confidence_sigma_gain must be finite and >= 0, got ",
+            confidence_sigma_gain);
   }
 };
 
@@ -82,10 +92,11 @@ struct CloudPoint {
   Eigen::Vector3f p_vehicle;  ///< vehicle frame (x left, y up, z forward; m)
   /// Covariance of p_rect (m^2), upper triangle: xx, xy, xz, yy, yz, zz.
   std::array<float, 6> cov;
-  float u, v;           ///< rectified pixel (column, row)
-  float disparity;      ///< px
-  std::uint8_t grey;    ///< rectified left grey value
-  std::uint8_t pad[3];  ///< (alignment)
+  float u, v;               ///< rectified pixel (column, row)
+  float disparity;          ///< px
+  std::uint8_t grey;        ///< rectified left grey value
+  std::uint8_t confidence;  ///< of the disparity (0..255; 0: filled); 255 without a map
+  std::uint8_t pad[2];      ///< (alignment)
 
   /// The covariance of p_rect as a matrix.
   Eigen::Matrix3f covarianceRect() const {
@@ -171,10 +182,18 @@ class DisparityTriangulator {
   /// @param cloud     output points (raster order; its capacity is reused)
   /// @param depth     output Z image (resized; NaN where no point)
   /// @param range     output |p| image (resized; NaN where no point)
+  /// @param confidence per-pixel confidence of `disparity` (0..255, same size) or empty: 255
+  ///                  everywhere. Filled pixels (valid, confidence 0) are left out unless
+  ///                  TriangulationOptions::include_filled; the confidence widens s_d
+  ///                  (confidence_sigma_gain) and is kept in CloudPoint::confidence.
   /// Throws InvalidArgument when the sizes differ.
   void run(const stereo::DisparityImage& disparity, ImageView<const std::uint8_t> grey,
-           PointCloud& cloud, Image<float>& depth, Image<float>& range) {
+           PointCloud& cloud, Image<float>& depth, Image<float>& range,
+           ImageView<const std::uint8_t> confidence = {}) {
     requireSameSize(disparity.view(), grey, "DisparityTriangulator::run");
+    const bool has_conf = !confidence.empty();
+    if (has_conf) requireSameSize(disparity.view(), confidence, "DisparityTriangulator::run");
+    const bool skip_filled = has_conf && !options_.include_filled;
     const int W = disparity.width(), H = disparity.height();
     reserve(disparity.size());
     if (cloud.points.capacity() < reserve_points_) cloud.points.reserve(reserve_points_);
@@ -190,6 +209,7 @@ class DisparityTriangulator {
         [&](int y0, int y1) {
           for (int y = y0; y < y1; ++y) {
             const std::int16_t* d = disparity.row(y);
+            const std::uint8_t* cf = has_conf ? confidence.row(y) : nullptr;
             float* zr = depth.row(y);
             float* rr = range.row(y);
             const Scalar yn = rowFactor(y);
@@ -197,6 +217,7 @@ class DisparityTriangulator {
             for (int x = 0; x < W; ++x) {
               zr[x] = rr[x] = kNaN;
               if (d[x] == stereo::kInvalidDisparity) continue;
+              if (skip_filled && cf[x] == 0) continue;
               Vec3 p;
               if (!point<false>(x, y, yn, Scalar(d[x]) / Scalar(stereo::kDisparityScale), p,
                                 nullptr))
@@ -218,6 +239,7 @@ class DisparityTriangulator {
     const Scalar su2 = Scalar(options_.pixel_sigma) * Scalar(options_.pixel_sigma);
     const Scalar sd2 = Scalar(options_.disparity_sigma) * Scalar(options_.disparity_sigma);
     const bool with_cov = options_.covariance;
+    const Scalar gain = Scalar(options_.confidence_sigma_gain);
     parallelForRange(
         0, H,
         [&](int y0, int y1) {
@@ -225,6 +247,7 @@ class DisparityTriangulator {
             const std::int16_t* d = disparity.row(y);
             const float* rr = range.row(y);
             const std::uint8_t* g = grey.row(y);
+            const std::uint8_t* cf = has_conf ? confidence.row(y) : nullptr;
             const Scalar yn = rowFactor(y);
             std::size_t i = std::size_t(row_counts_[std::size_t(y)]);
             for (int x = 0; x < W; ++x) {
@@ -236,9 +259,11 @@ class DisparityTriangulator {
               CloudPoint& c = cloud.points[i++];
               c.p_rect = p.template cast<float>();
               c.p_vehicle = R_ * c.p_rect + t_;
+              const std::uint8_t conf = cf ? cf[x] : std::uint8_t(255);
               if (with_cov) {
-                // J diag(su2, su2, sd2) J^T, upper triangle.
-                const Eigen::Matrix<Scalar, 3, 1> w(su2, su2, sd2);
+                // J diag(su2, su2, sd2 k^2) J^T, upper triangle; k = 1 + gain (1 - c / 255).
+                const Scalar k = Scalar(1) + gain * (Scalar(1) - Scalar(conf) / Scalar(255));
+                const Eigen::Matrix<Scalar, 3, 1> w(su2, su2, sd2 * k * k);
                 const Mat33 Jw = J * w.asDiagonal();
                 const Mat33 S = Jw * J.transpose();
                 c.cov = {float(S(0, 0)), float(S(0, 1)), float(S(0, 2)),
@@ -250,7 +275,8 @@ class DisparityTriangulator {
               c.v = float(y);
               c.disparity = dx;
               c.grey = g[x];
-              c.pad[0] = c.pad[1] = c.pad[2] = 0;
+              c.confidence = conf;
+              c.pad[0] = c.pad[1] = 0;
             }
           }
         },

@@ -116,6 +116,15 @@ class DisparityImage {
   Image<std::int16_t> data_;
 };
 
+/// @brief True when pixel (x, y) of `disp` holds a disparity that no match measured (region
+/// voting or hole filling gave it one): it is valid and its confidence (0..255, as
+/// SemiGlobalMatcher::confidence() gives it) is 0. Such pixels serve pictures and
+/// Middlebury-style scores; the triangulation leaves them out unless told otherwise.
+inline bool isFilled(const DisparityImage& disp, ImageView<const std::uint8_t> confidence, int x,
+                     int y) {
+  return disp.valid(x, y) && confidence(x, y) == 0;
+}
+
 /// @brief The disparity search interval of every column: [dmin(x), dmax(x)).
 class DisparityRange {
  public:

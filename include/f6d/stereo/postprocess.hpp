@@ -667,8 +667,12 @@ class DisparityPostprocessor {
   /// @param guide   the left image (region voting, guided filling); may be empty when neither
   ///                is used
   /// @param team    threads for the speckle removal (nullptr: the caller's thread only)
+  /// @param confidence per-pixel confidence of `left` (same size) or nullptr: set to 0 where
+  ///                the checks removed the disparity, and left at 0 where voting or filling
+  ///                gave one (so that `valid && confidence == 0` marks a filled pixel)
   void apply(DisparityImage& left, DisparityImage* right, ImageView<const std::uint8_t> guide,
-             Steps steps = Steps::kAll, detail::ThreadTeam* team = nullptr, int threads = 1) {
+             Steps steps = Steps::kAll, detail::ThreadTeam* team = nullptr, int threads = 1,
+             Image<std::uint8_t>* confidence = nullptr) {
     if (right) requireSameSize(left.view(), right->view(), "DisparityPostprocessor (right map)");
     const PostprocessParams& p = params_;
     if (p.median) {
@@ -680,6 +684,7 @@ class DisparityPostprocessor {
     }
     if (p.speckle_size > 0)
       removeSpeckles(left, p.speckle_size, p.speckle_diff, ws_, team, threads);
+    if (confidence) clearConfidence(left, *confidence);
     if (steps == Steps::kFilter) return;
     if (p.median) medianFilter3x3(left, ws_);
     if (p.region_voting) {
@@ -696,6 +701,17 @@ class DisparityPostprocessor {
   std::size_t workspaceBytes() const noexcept { return ws_.bytes() + voting_ws_.bytes(); }
 
  private:
+  /// Confidence 0 where `disp` has no disparity (the pixels voting and filling may fill).
+  static void clearConfidence(const DisparityImage& disp, Image<std::uint8_t>& confidence) {
+    requireSameSize(disp.view(), confidence.view(), "DisparityPostprocessor (confidence)");
+    for (int y = 0; y < disp.height(); ++y) {
+      const std::int16_t* d = disp.row(y);
+      std::uint8_t* c = confidence.row(y);
+      for (int x = 0; x < disp.width(); ++x)
+        c[x] = d[x] == kInvalidDisparity ? std::uint8_t(0) : c[x];
+    }
+  }
+
   PostprocessParams params_;
   PostprocessWorkspace ws_;
   RegionVotingWorkspace voting_ws_;

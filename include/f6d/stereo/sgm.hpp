@@ -27,7 +27,10 @@
 /// 3. Per row, as soon as S is complete: winner-takes-all for the left image (with the
 ///    uniqueness test), the right image's disparity from the same S along its diagonals
 ///    (d_R(xr) = argmin_d S(xr + d, d)), the left-right check, and sub-pixel refinement
-///    (parabola or equiangular fit through S(d - 1), S(d), S(d + 1)).
+///    (parabola or equiangular fit through S(d - 1), S(d), S(d + 1)), and the per-pixel
+///    confidence (confidence(): the cost curve's margin (S2 - S1) / S2 of the best sum S1
+///    over the best sum S2 that is not a neighbour of it, 0..255, halved for every pixel of
+///    left-right difference).
 /// 4. Post-processing (postprocess.hpp, DisparityPostprocessor with SgmParams::post): with
 ///    post.median the 3x3 median of both maps and the left-right check on the filtered maps
 ///    (Hirschmueller 2008), speckle removal, 3x3 median, region voting, hole filling, 3x3
@@ -217,6 +220,12 @@ class SemiGlobalMatcher {
   /// The right image's integer disparity (x 16) from the last compute() (3x3-median filtered
   /// when SgmParams::median); kInvalidDisparity where no disparity was possible.
   const DisparityImage& rightDisparity() const noexcept { return right_disp_; }
+  /// @brief Per-pixel confidence of the last compute()'s left disparity (its size): 1..255
+  /// for a matched disparity, 255 * (S2 - S1) / S2 for the best aggregated sum S1 and the best
+  /// S2 that is not its neighbour, halved per pixel of left-right difference (at most 3); 0
+  /// where the map has no disparity or where post-processing (region voting, hole filling)
+  /// gave it one: there `valid && confidence == 0` marks a filled pixel (stereo::isFilled).
+  const Image<std::uint8_t>& confidence() const noexcept { return confidence_; }
   /// Stage times of the last compute().
   const SgmTimings& timings() const noexcept { return timings_; }
 
@@ -227,10 +236,11 @@ class SemiGlobalMatcher {
       b += p.paths.bytes() + p.mins.bytes();
       for (const auto& l : p.lanes)
         b += l->cost.bytes() + l->srow.bytes() + l->rc.bytes() + l->rd.bytes() + l->dint.bytes() +
-             l->sbest.bytes() + l->p2row.bytes();
+             l->conf.bytes() + l->sbest.bytes() + l->p2row.bytes();
     }
     b += dummy_.bytes();
     b += std::size_t(right_disp_.view().stride() * right_disp_.height()) * 2;
+    b += std::size_t(confidence_.view().stride() * confidence_.height());
     if constexpr (detail::HasWorkspaceBytes<Cost>::value) b += cost_.workspaceBytes();
     return b;
   }
@@ -333,6 +343,7 @@ class SemiGlobalMatcher {
     AlignedBuffer<std::uint16_t> rc;     ///< right WTA: cost per reversed right column (+pads)
     AlignedBuffer<std::int16_t> rd;      ///< right WTA: disparity
     AlignedBuffer<std::int16_t> dint;    ///< left integer disparity of the row (or invalid)
+    AlignedBuffer<std::uint8_t> conf;    ///< cost-curve margin of the left winner (0..255)
     AlignedBuffer<std::uint16_t> sbest;  ///< S at the left winner and its neighbours (3 per x)
     AlignedBuffer<std::uint8_t> p2row;   ///< P2' of each direction for the current row
     std::int32_t ring_sb[2] = {-1, -1}, ring_se[2] = {-1, -1};  ///< spans in the ring slots
@@ -342,7 +353,7 @@ class SemiGlobalMatcher {
   };
   static std::size_t laneBytes(int width, const Layout& L) {
     return std::size_t(L.row_size) * (sizeof(cost_type) + 2) +
-           std::size_t(width + 4 * kCostChunk) * 4 + std::size_t(width) * 8 +
+           std::size_t(width + 4 * kCostChunk) * 4 + std::size_t(width) * 9 +
            std::size_t(Dirs::kCount) * std::size_t(width) * 2 + 64;
   }
 
@@ -389,6 +400,7 @@ class SemiGlobalMatcher {
         l.rc.reserve(std::size_t(width + 4 * kCostChunk));
         l.rd.reserve(std::size_t(width + 4 * kCostChunk));
         l.dint.reserve(std::size_t(width));
+        l.conf.reserve(std::size_t(width));
         l.sbest.reserve(3 * std::size_t(width));
         l.p2row.reserve(std::size_t(Dirs::kCount) * std::size_t(width) * 2 + 64);
       }
@@ -451,6 +463,7 @@ class SemiGlobalMatcher {
     left_ = left;
     disparity.resize(width_, height_);
     right_disp_.resize(width_, height_);
+    confidence_.resize(width_, height_);
     for (int i = 0; i < 256; ++i) {
       const int g = params_.p2_gradient;
       const int v = g > 0 ? std::max(params_.p1, params_.p2 * g / (g + i)) : params_.p2;
@@ -503,7 +516,7 @@ class SemiGlobalMatcher {
     post_.apply(
         disparity, &right_disp_, left_,
         final ? DisparityPostprocessor::Steps::kAll : DisparityPostprocessor::Steps::kFilter,
-        team_.get(), threads_);
+        team_.get(), threads_, &confidence_);
     timings_.post_ms += detail::msSince(t2);
   }
 
@@ -786,6 +799,9 @@ class SemiGlobalMatcher {
     const bool ok = r.best >= 0 && !ambiguous;
     const int k = std::max(r.best, 0);  // lane within the span
     P.dint[ux] = ok ? std::int16_t(layout_.d_base + layout_.sb[ux] + k) : kInvalidDisparity;
+    // Margin of the cost curve: 255 (S2 - S1) / S2, 255 without a second minimum.
+    const unsigned s1 = r.s_best, s2 = r.s_second;
+    P.conf[ux] = std::uint8_t(s2 >= s_inf_ ? 255u : s2 > s1 ? 255u * (s2 - s1) / s2 : 0u);
     const std::uint16_t sm = s[std::max(k - 1, 0)], sp = s[std::min(k + 1, n - 1)];
     P.sbest[3 * ux + 0] = k - 1 >= vb ? sm : detail::kInfCost;
     P.sbest[3 * ux + 1] = s[k];
@@ -809,6 +825,7 @@ class SemiGlobalMatcher {
       dr_out[xr] = rc[j] >= s_inf_ ? kInvalidDisparity : std::int16_t(rd[j] * kDisparityScale);
     }
     std::int16_t* out = out_->row(y);
+    std::uint8_t* conf_out = confidence_.row(y);
     // With the median the check runs after filtering (computeLevel); else here, on integers.
     const PostprocessParams& pp = params_.post;
     const int lr = pp.median || pp.lr_max_diff < 0 ? -1 : int(pp.lr_max_diff);
@@ -824,6 +841,10 @@ class SemiGlobalMatcher {
           lr < 0 || (inside && rc[j] < s_inf_ && std::abs(int(rd[j]) - d) <= lr);
       const int sub = subpixelOffset(P.sbest[3 * ux], P.sbest[3 * ux + 1], P.sbest[3 * ux + 2]);
       out[x] = valid && consistent ? std::int16_t(d * kDisparityScale + sub) : kInvalidDisparity;
+      // Confidence: the margin, halved per pixel of left-right difference (3 without a right
+      // disparity), at least 1 for a disparity.
+      const int lr_diff = inside && rc[j] < s_inf_ ? std::min(std::abs(int(rd[j]) - d), 3) : 3;
+      conf_out[x] = valid && consistent ? std::uint8_t(std::max(P.conf[ux] >> lr_diff, 1)) : 0;
     }
   }
 
@@ -864,6 +885,7 @@ class SemiGlobalMatcher {
   ImageView<const std::uint8_t> left_;
   DisparityImage* out_ = nullptr;
   DisparityImage right_disp_;
+  Image<std::uint8_t> confidence_;
   DisparityPostprocessor post_;  ///< the post-processing stage (params_.post)
   std::unique_ptr<detail::ThreadTeam> team_;
   int threads_ = 1;                 ///< threads of the current compute()
