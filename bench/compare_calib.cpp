@@ -428,23 +428,12 @@ void oursDetect(const Inputs& in, OursOut& o) {
     calib::BoardView b = o.views[static_cast<std::size_t>(n + v)];
     o.found_r += b.detection.ok();
     if (!a.detection.ok() && !b.detection.ok()) continue;
+    int turn = 0;
     if (a.detection.ok() && b.detection.ok() &&
-        !calib::alignStereoOrdering(a.detection, b.detection))
+        !calib::alignStereoOrdering(a.detection, b.detection, turn))
       continue;
-    if (b.detection.ok() && a.detection.ok()) {
-      ++o.pairs;
-      const auto& before = o.views[static_cast<std::size_t>(n + v)].detection;
-      std::vector<int> map(static_cast<std::size_t>(board.count()), -1);
-      for (int k = 0; k < board.count(); ++k)
-        for (int q = 0; q < board.count() && before.found[static_cast<std::size_t>(k)]; ++q)
-          if (b.detection.found[static_cast<std::size_t>(q)] &&
-              b.detection.corners[static_cast<std::size_t>(q)] ==
-                  before.corners[static_cast<std::size_t>(k)]) {
-            map[static_cast<std::size_t>(k)] = q;
-            break;
-          }
-      for (auto& c : b.corners) c.index = map[static_cast<std::size_t>(c.index)];
-    }
+    if (b.detection.ok() && a.detection.ok()) ++o.pairs;
+    calib::alignCornerIndices(board, turn, b.corners);
     if (a.corners.size() + b.corners.size() < 6) continue;
     o.L.push_back(a.corners);
     o.R.push_back(b.corners);

@@ -16,30 +16,13 @@
 
 using namespace f6d;
 using namespace f6d::sim;
+using calib::boardRotation;
 using calib::BoardSize;
 using calib::BoardStatus;
 using calib::ChessboardDetection;
 using calib::ChessboardDetector;
 
 namespace {
-
-// Board rotation g of corner (i, j) (quarter turns; 1 and 3 only for square boards).
-void boardRotation(int g, int R, int C, int i, int j, int& x, int& y) {
-  switch (g) {
-    case 0:
-      x = i, y = j;
-      break;
-    case 1:
-      x = j, y = R - 1 - i;
-      break;
-    case 2:
-      x = R - 1 - i, y = C - 1 - j;
-      break;
-    default:
-      x = C - 1 - j, y = i;
-      break;
-  }
-}
 
 struct Match {
   int rotation = -1;  // board rotation that maps the detection onto the truth
@@ -75,6 +58,51 @@ Match compare(const ChessboardDetection& d, const std::vector<CornerObservation>
 }
 
 }  // namespace
+
+TEST_CASE("chessboard: board rotations, hand-written indices") {
+  // A 4 x 4 board: corner (0, 1) under the four quarter turns.
+  const int expect4[4][2] = {{0, 1}, {1, 3}, {3, 2}, {2, 0}};
+  for (int g = 0; g < 4; ++g) {
+    CAPTURE(g);
+    int x, y;
+    boardRotation(g, 4, 4, 0, 1, x, y);
+    CHECK(x == expect4[g][0]);
+    CHECK(y == expect4[g][1]);
+  }
+  // A 3 x 5 board (half turn only): (0, 0) -> (2, 4), (1, 3) -> (1, 1), (2, 1) -> (0, 3).
+  int x, y;
+  boardRotation(2, 3, 5, 0, 0, x, y);
+  CHECK((x == 2 && y == 4));
+  boardRotation(2, 3, 5, 1, 3, x, y);
+  CHECK((x == 1 && y == 1));
+  boardRotation(2, 3, 5, 2, 1, x, y);
+  CHECK((x == 0 && y == 3));
+  // Every turn is a bijection of the square board's corners; 1 and 3 undo each other, 2 twice
+  // is the identity.
+  for (int g = 0; g < 4; ++g) {
+    std::vector<int> hit(16, 0);
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) {
+        boardRotation(g, 4, 4, i, j, x, y);
+        REQUIRE((x >= 0 && x < 4 && y >= 0 && y < 4));
+        ++hit[static_cast<std::size_t>(x) * 4 + y];
+        int u, w;
+        boardRotation((4 - g) & 3, 4, 4, x, y, u, w);
+        CHECK((u == i && w == j));
+      }
+    CHECK(std::count(hit.begin(), hit.end(), 1) == 16);
+  }
+  // alignedCornerIndex inverts the turn alignStereoOrdering applies: corner k after the turn
+  // is corner boardRotation(g, k) before.
+  const BoardSize b{4, 4};
+  for (int g = 0; g < 4; ++g)
+    for (int k = 0; k < 16; ++k) {
+      boardRotation(g, 4, 4, k / 4, k % 4, x, y);
+      CHECK(calib::alignedCornerIndex(b, g, x * 4 + y) == k);
+    }
+  CHECK(calib::alignedCornerIndex(b, 1, 1) == 8);  // (0, 1) -> (2, 0)
+  CHECK(calib::alignedCornerIndex(BoardSize{3, 5}, 2, 0) == 14);
+}
 
 TEST_CASE("chessboard: fisheye views over the whole field, full and partial boards") {
   const auto rig = defaultRig();
@@ -185,7 +213,30 @@ TEST_CASE("chessboard: the stereo views of a symmetric board get the same indice
         turned.found[static_cast<std::size_t>(i) * 8 + j] =
             dr.found[static_cast<std::size_t>(x) * 8 + y];
       }
+    const ChessboardDetection before = turned;
     REQUIRE(calib::alignStereoOrdering(dl, turned));
+    // The reporting overload applies the same turn, and alignCornerIndices carries it over to
+    // a list of the turned view's corner indices (each index finds its corner again).
+    ChessboardDetection turned2 = before;
+    int turn = -1;
+    REQUIRE(calib::alignStereoOrdering(dl, turned2, turn));
+    CHECK((turn >= 0 && turn < 4));
+    CHECK((turned2.corners == turned.corners));
+    CHECK((turned2.found == turned.found));
+    struct Index {
+      int index;
+    };
+    std::vector<Index> list;
+    for (int k = 0; k < 64; ++k)
+      if (before.found[static_cast<std::size_t>(k)]) list.push_back({k});
+    std::vector<Index> aligned = list;
+    calib::alignCornerIndices(board, turn, aligned);
+    for (std::size_t q = 0; q < list.size(); ++q) {
+      const auto kb = static_cast<std::size_t>(list[q].index);
+      const auto ka = static_cast<std::size_t>(aligned[q].index);
+      CHECK(turned2.found[ka]);
+      CHECK((turned2.corners[ka] == before.corners[kb]));
+    }
     const auto tl = rl.chessboardCorners(s, FrameSpec{});
     const auto tr = rr.chessboardCorners(s, FrameSpec{});
     const Match ml = compare(dl, tl, board, 0xF);

@@ -8,8 +8,6 @@
 // by the corner model, calibrates with Levenberg-Marquardt (board poses eliminated by the Schur
 // complement) and writes the rig file of docs/rig_file.md with its calibration block, or for
 // one camera a camera file. Exit codes: 0 success, 1 error (message names the input), 2 usage.
-#include <glob.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -155,18 +153,6 @@ Options parse(int argc, char** argv) {
   return o;
 }
 
-std::vector<std::string> globFiles(const std::string& pattern, const char* what) {
-  glob_t g{};
-  const int rc = ::glob(pattern.c_str(), 0, nullptr, &g);
-  std::vector<std::string> files;
-  if (rc == 0)
-    for (std::size_t i = 0; i < g.gl_pathc; ++i) files.emplace_back(g.gl_pathv[i]);
-  globfree(&g);
-  require(!files.empty(), what, " pattern '", pattern, "' matches no file");
-  std::sort(files.begin(), files.end());
-  return files;
-}
-
 void progressBar(const char* what, int done, int total) {
   const int width = 40;
   const int fill = total > 0 ? width * done / total : width;
@@ -257,10 +243,10 @@ int run(const Options& o) {
   const auto t0 = Clock::now();
   const bool stereo = o.images.empty();
   std::vector<std::string> lefts =
-      globFiles(stereo ? o.left : o.images, stereo ? "--left" : "--images");
+      tools::globFiles(stereo ? o.left : o.images, stereo ? "--left" : "--images");
   std::vector<std::string> rights;
   if (stereo) {
-    rights = globFiles(o.right, "--right");
+    rights = tools::globFiles(o.right, "--right");
     require(rights.size() == lefts.size(), "--left matches ", lefts.size(), " images but --right ",
             rights.size(), "; pairs need equal lists");
   }
@@ -294,23 +280,12 @@ int run(const Options& o) {
     calib::BoardView b = views[lefts.size() + v];
     found_r += b.detection.ok();
     if (!a.detection.ok() && !b.detection.ok()) continue;
+    int turn = 0;
     if (a.detection.ok() && b.detection.ok() &&
-        !calib::alignStereoOrdering(a.detection, b.detection))
+        !calib::alignStereoOrdering(a.detection, b.detection, turn))
       continue;
-    // Re-read the aligned indices into the refined list of the right view.
-    if (b.detection.ok() && a.detection.ok()) {
-      const auto& before = views[lefts.size() + v].detection;
-      std::vector<int> map(static_cast<std::size_t>(board.count()), -1);
-      for (int k = 0; k < board.count(); ++k)
-        for (int q = 0; q < board.count() && before.found[static_cast<std::size_t>(k)]; ++q)
-          if (b.detection.found[static_cast<std::size_t>(q)] &&
-              b.detection.corners[static_cast<std::size_t>(q)] ==
-                  before.corners[static_cast<std::size_t>(k)]) {
-            map[static_cast<std::size_t>(k)] = q;
-            break;
-          }
-      for (auto& c : b.corners) c.index = map[static_cast<std::size_t>(c.index)];
-    }
+    // Carry the aligned indices over to the refined list of the right view.
+    calib::alignCornerIndices(board, turn, b.corners);
     if (a.corners.size() + b.corners.size() < 6) continue;
     L.push_back(a.corners);
     R.push_back(b.corners);

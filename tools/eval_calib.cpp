@@ -61,23 +61,6 @@ struct Options {
   int threads = 0;
 };
 
-void rotation(int g, int R, int C, int i, int j, int& x, int& y) {
-  switch (g) {
-    case 0:
-      x = i, y = j;
-      break;
-    case 1:
-      x = j, y = R - 1 - i;
-      break;
-    case 2:
-      x = R - 1 - i, y = C - 1 - j;
-      break;
-    default:
-      x = C - 1 - j, y = i;
-      break;
-  }
-}
-
 // Board rotation under which the detection fits the truth best, and its wrong corners.
 int bestRotation(const calib::ChessboardDetection& d, const std::vector<CornerObservation>& truth,
                  int& wrong) {
@@ -92,7 +75,7 @@ int bestRotation(const calib::ChessboardDetection& d, const std::vector<CornerOb
         const std::size_t k = static_cast<std::size_t>(i) * C + j;
         if (!d.found[k]) continue;
         int x, y;
-        rotation(g, R, C, i, j, x, y);
+        calib::boardRotation(g, R, C, i, j, x, y);
         bad += (truth[static_cast<std::size_t>(x) * C + y].uv - d.corners[k]).norm() >
                std::max(1.0, 0.25 * d.spacing);
       }
@@ -165,7 +148,7 @@ int run(const Options& o) {
     }
     auto truthOf = [&](int k) -> const CornerObservation& {
       int x, y;
-      rotation(g, board.rows, board.cols, k / board.cols, k % board.cols, x, y);
+      calib::boardRotation(g, board.rows, board.cols, k / board.cols, k % board.cols, x, y);
       return t[static_cast<std::size_t>(x) * board.cols + y];
     };
     for (int k = 0; k < board.count(); ++k)
@@ -220,18 +203,9 @@ int run(const Options& o) {
     calib::BoardView b = views[static_cast<std::size_t>(P + p)];
     if (!a.detection.ok() && !b.detection.ok()) continue;
     if (a.detection.ok() && b.detection.ok()) {
-      const auto before = b.detection;
-      calib::alignStereoOrdering(a.detection, b.detection);
-      std::vector<int> map(static_cast<std::size_t>(board.count()), -1);
-      for (int k = 0; k < board.count(); ++k)
-        for (int q = 0; q < board.count() && before.found[static_cast<std::size_t>(k)]; ++q)
-          if (b.detection.found[static_cast<std::size_t>(q)] &&
-              b.detection.corners[static_cast<std::size_t>(q)] ==
-                  before.corners[static_cast<std::size_t>(k)]) {
-            map[static_cast<std::size_t>(k)] = q;
-            break;
-          }
-      for (auto& c : b.corners) c.index = map[static_cast<std::size_t>(c.index)];
+      int turn = 0;
+      calib::alignStereoOrdering(a.detection, b.detection, turn);
+      calib::alignCornerIndices(board, turn, b.corners);
       int wrong = 0;
       const int gr = bestRotation(b.detection, truth[static_cast<std::size_t>(P + p)], wrong);
       ++pairs;

@@ -2,9 +2,15 @@
 // Command-line conventions shared by the tools (tools/*.cpp): a bad command line is reported as
 // "PROGRAM: MESSAGE" followed by the tool's usage text on stderr, with exit code 2; -h / --help
 // prints the usage text on stdout and exits with 0.
+#include <glob.h>
+
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <vector>
+
+#include "f6d/core/error.hpp"
 
 namespace f6d::tools {
 
@@ -49,5 +55,19 @@ class CommandLine {
   const char* program_;
   const char* usage_;
 };
+
+/// The files matching the glob pattern, sorted by name; InvalidArgument ("WHAT pattern 'P'
+/// matches no file", `what` naming the option) when there is none.
+inline std::vector<std::string> globFiles(const std::string& pattern, const char* what) {
+  glob_t g{};
+  const int rc = ::glob(pattern.c_str(), 0, nullptr, &g);
+  std::vector<std::string> files;
+  if (rc == 0)
+    for (std::size_t i = 0; i < g.gl_pathc; ++i) files.emplace_back(g.gl_pathv[i]);
+  globfree(&g);
+  require(!files.empty(), what, " pattern '", pattern, "' matches no file");
+  std::sort(files.begin(), files.end());
+  return files;
+}
 
 }  // namespace f6d::tools

@@ -12,8 +12,6 @@
 // position in 0.5 s, coloured by distance, red near, green far; objects boxed) and
 // DIR/birdseye_NNNNNN.png (top view of features, objects and the ego path). Exit codes: 0
 // success, 1 error (message names the input), 2 bad usage.
-#include <glob.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -117,18 +115,6 @@ Options parse(int argc, char** argv) {
   if (o.pictures < 0) kCli.usageError("--pictures must be >= 0");
   if (o.threads < 0) kCli.usageError("--threads must be >= 0");
   return o;
-}
-
-std::vector<std::string> expand(const std::string& pattern, const char* what) {
-  glob_t g{};
-  const int rc = ::glob(pattern.c_str(), 0, nullptr, &g);
-  std::vector<std::string> files;
-  if (rc == 0)
-    for (std::size_t i = 0; i < g.gl_pathc; ++i) files.emplace_back(g.gl_pathv[i]);
-  globfree(&g);
-  require(!files.empty(), what, " pattern '", pattern, "' matches no file");
-  std::sort(files.begin(), files.end());
-  return files;
 }
 
 /// Numbers of a text file, `per_line` per non-empty line ('#' starts a comment).
@@ -308,8 +294,8 @@ int main(int argc, char** argv) {
   const Options o = parse(argc, argv);
   try {
     if (o.threads > 0) setNumThreads(o.threads);
-    const std::vector<std::string> lefts = expand(o.left, "--left");
-    const std::vector<std::string> rights = expand(o.right, "--right");
+    const std::vector<std::string> lefts = tools::globFiles(o.left, "--left");
+    const std::vector<std::string> rights = tools::globFiles(o.right, "--right");
     require(lefts.size() == rights.size(), "--left matches ", lefts.size(), " images but --right ",
             rights.size());
     std::vector<double> times(lefts.size());

@@ -94,6 +94,27 @@ struct ChessboardDetection {
   bool ok() const noexcept { return status != BoardStatus::kNotFound; }
 };
 
+/// @brief Board symmetry g (quarter turns about the board's centre; g is taken modulo 4) of
+/// corner (i, j) of a `rows` x `cols` board: (x, y) receives the corner that (i, j) turns into.
+/// g = 0 is the identity, g = 2 the half turn (any board), g = 1 and 3 the quarter turns
+/// (square boards only: rows == cols); the turns 1 and 3 are inverse to each other.
+inline void boardRotation(int g, int rows, int cols, int i, int j, int& x, int& y) {
+  switch (g & 3) {
+    case 0:
+      x = i, y = j;
+      break;
+    case 1:
+      x = j, y = rows - 1 - i;
+      break;
+    case 2:
+      x = rows - 1 - i, y = cols - 1 - j;
+      break;
+    default:
+      x = cols - 1 - j, y = i;
+      break;
+  }
+}
+
 /// A verified X-corner candidate.
 struct CornerCandidate {
   Eigen::Vector2d uv;
@@ -564,8 +585,6 @@ class ChessboardDetector {
   // taken by an extrapolation); true when one was dropped.
   bool dropStrays() {
     bool dropped = false;
-    // A corner far from where its neighbours put it (a stray saddle taken by an
-    // extrapolation) is dropped.
     for (int i = imin_; i <= imax_; ++i)
       for (int j = jmin_; j <= jmax_; ++j) {
         if (!has(i, j)) continue;
@@ -730,23 +749,27 @@ class ChessboardDetector {
     return n ? sum / n : 0.0;
   }
 
-  // What lies beyond side q of the grown grid (0: i = imax, 1: i = imin, 2: j = jmax,
-  // 3: j = jmin): the next squares, then the margin.
+  // Sides q of the grown grid (0: i = imax, 1: i = imin, 2: j = jmax, 3: j = jmin): the
+  // outward step (kSideDi[q], kSideDj[q]); the side line starts at sideStart(q) and runs along
+  // (|kSideDj[q]|, |kSideDi[q]|).
+  static constexpr int kSideDi[4] = {1, -1, 0, 0}, kSideDj[4] = {0, 0, 1, -1};
+  void sideStart(int q, int& i, int& j) const {
+    i = q == 0 ? imax_ : imin_;
+    j = q == 2 ? jmax_ : jmin_;
+  }
+
+  // What lies beyond side q of the grown grid: the next squares, then the margin.
   Side classify(int q) {
-    const int di = q == 0 ? 1 : q == 1 ? -1 : 0, dj = q == 2 ? 1 : q == 3 ? -1 : 0;
+    const int di = kSideDi[q], dj = kSideDj[q];
+    const int ai = std::abs(dj), aj = std::abs(di);  // step along the side line
     const ImageView<const float> s = smooth_.view();
     int squares_alt = 0, squares_bad = 0, margin_white = 0, margin_alt = 0, n = 0, checked = 0;
     const int len = (di != 0) ? jmax_ - jmin_ + 1 : imax_ - imin_ + 1;
+    int si, sj;
+    sideStart(q, si, sj);
     for (int t = 0; t + 1 < len; ++t) {
       // Two adjacent corners on the side line and the ones one line inwards.
-      int i0, j0, i1, j1;
-      if (di != 0) {
-        i0 = i1 = di > 0 ? imax_ : imin_;
-        j0 = jmin_ + t, j1 = j0 + 1;
-      } else {
-        j0 = j1 = dj > 0 ? jmax_ : jmin_;
-        i0 = imin_ + t, i1 = i0 + 1;
-      }
+      const int i0 = si + t * ai, j0 = sj + t * aj, i1 = i0 + ai, j1 = j0 + aj;
       if (!has(i0, j0) || !has(i1, j1) || !has(i0 - di, j0 - dj) || !has(i1 - di, j1 - dj))
         continue;
       const Eigen::Vector2d a = pos(i0, j0), b = pos(i1, j1);
@@ -918,7 +941,7 @@ class ChessboardDetector {
           for (int j = jmin_; j <= jmax_ && sym; ++j) {
             int a, b, c2, e;
             mapCorner(p0.r, p0.oi, p0.oj, i, j, a, b);
-            boardSym(g, a, b, c2, e);
+            boardRotation(g, R, C, a, b, c2, e);
             int x, y;
             mapCorner(placements_[k].r, placements_[k].oi, placements_[k].oj, i, j, x, y);
             sym = (x == c2 && y == e);
@@ -956,7 +979,7 @@ class ChessboardDetector {
         if (!has(i, j)) continue;
         int a, b, x, y;
         mapCorner(pl.r, pl.oi, pl.oj, i, j, a, b);
-        boardSym(g, a, b, x, y);
+        boardRotation(g, R, C, a, b, x, y);
         const std::size_t k = static_cast<std::size_t>(x) * C + y;
         d.corners[k] = pos(i, j);
         d.found[k] = 1;
@@ -1004,31 +1027,13 @@ class ChessboardDetector {
     bi = std::min(a0, a1);
     bj = std::min(b0, b1);
   }
-  // Board symmetry g (quarter turns about the board's centre) of board corner (a, b).
-  void boardSym(int g, int a, int b, int& x, int& y) const {
-    const int R = board_.rows, C = board_.cols;
-    switch (g & 3) {
-      case 0:
-        x = a, y = b;
-        break;
-      case 1:
-        x = b, y = R - 1 - a;
-        break;  // only R == C
-      case 2:
-        x = R - 1 - a, y = C - 1 - b;
-        break;
-      default:
-        x = C - 1 - b, y = a;
-        break;  // only R == C
-    }
-  }
   // Whether grown side q lies on the board's edge under the placement.
   bool sideAtEdge(int r, int oi, int oj, int q) const {
     // Map a corner of the side and the next one outwards; the side is at the edge when that
     // outward index leaves the board.
-    const int i = q == 0 ? imax_ : q == 1 ? imin_ : imin_;
-    const int j = q == 2 ? jmax_ : q == 3 ? jmin_ : jmin_;
-    const int di = q == 0 ? 1 : q == 1 ? -1 : 0, dj = q == 2 ? 1 : q == 3 ? -1 : 0;
+    int i, j;
+    sideStart(q, i, j);
+    const int di = kSideDi[q], dj = kSideDj[q];
     int a, b, x, y;
     mapCorner(r, oi, oj, i, j, a, b);
     mapCorner(r, oi, oj, i + di, j + dj, x, y);
@@ -1064,27 +1069,17 @@ class ChessboardDetector {
 /// pair: among the board's rotations that keep its colours (180 degrees when rows + cols is
 /// even; also 90 and 270 for square boards with an even count), picks the one that makes the
 /// displacements right[k] - left[k] most alike (a rigid board moves its corners between the
-/// views of a rig by nearly the same vector), and applies it to `right`. Returns false (and
-/// leaves `right` alone) when either view is not found or fewer than 4 corners are common.
-inline bool alignStereoOrdering(const ChessboardDetection& left, ChessboardDetection& right) {
+/// views of a rig by nearly the same vector), and applies it to `right`: its corner k = (i, j)
+/// afterwards is its corner boardRotation(rotation, i, j) before. `rotation` receives the
+/// applied rotation (0..3; 0 when false is returned); alignedCornerIndex /
+/// alignCornerIndices carry it over to other lists of the right view's corner indices.
+/// Returns false (and leaves `right` alone) when either view is not found or fewer than 4
+/// corners are common.
+inline bool alignStereoOrdering(const ChessboardDetection& left, ChessboardDetection& right,
+                                int& rotation) {
+  rotation = 0;
   if (!left.ok() || !right.ok() || !(left.board == right.board)) return false;
   const int R = left.board.rows, C = left.board.cols;
-  auto map = [&](int g, int i, int j, int& x, int& y) {
-    switch (g) {
-      case 0:
-        x = i, y = j;
-        break;
-      case 1:
-        x = j, y = R - 1 - i;
-        break;
-      case 2:
-        x = R - 1 - i, y = C - 1 - j;
-        break;
-      default:
-        x = C - 1 - j, y = i;
-        break;
-    }
-  };
   int best_g = -1;
   double best = std::numeric_limits<double>::infinity();
   for (int g = 0; g < 4; ++g) {
@@ -1095,7 +1090,7 @@ inline bool alignStereoOrdering(const ChessboardDetection& left, ChessboardDetec
     for (int i = 0; i < R; ++i)
       for (int j = 0; j < C; ++j) {
         int x, y;
-        map(g, i, j, x, y);
+        boardRotation(g, R, C, i, j, x, y);
         const std::size_t kl = static_cast<std::size_t>(i) * C + j;
         const std::size_t kr = static_cast<std::size_t>(x) * C + y;
         if (!left.found[kl] || !right.found[kr]) continue;
@@ -1108,7 +1103,7 @@ inline bool alignStereoOrdering(const ChessboardDetection& left, ChessboardDetec
     for (int i = 0; i < R; ++i)
       for (int j = 0; j < C; ++j) {
         int x, y;
-        map(g, i, j, x, y);
+        boardRotation(g, R, C, i, j, x, y);
         const std::size_t kl = static_cast<std::size_t>(i) * C + j;
         const std::size_t kr = static_cast<std::size_t>(x) * C + y;
         if (!left.found[kl] || !right.found[kr]) continue;
@@ -1121,12 +1116,13 @@ inline bool alignStereoOrdering(const ChessboardDetection& left, ChessboardDetec
     }
   }
   if (best_g < 0) return false;
+  rotation = best_g;
   if (best_g == 0) return true;
   ChessboardDetection out = right;
   for (int i = 0; i < R; ++i)
     for (int j = 0; j < C; ++j) {
       int x, y;
-      map(best_g, i, j, x, y);
+      boardRotation(best_g, R, C, i, j, x, y);
       const std::size_t k = static_cast<std::size_t>(i) * C + j;
       const std::size_t kr = static_cast<std::size_t>(x) * C + y;
       out.corners[k] = right.corners[kr];
@@ -1134,6 +1130,31 @@ inline bool alignStereoOrdering(const ChessboardDetection& left, ChessboardDetec
     }
   right = std::move(out);
   return true;
+}
+
+/// As above, without reporting the rotation.
+inline bool alignStereoOrdering(const ChessboardDetection& left, ChessboardDetection& right) {
+  int rotation = 0;
+  return alignStereoOrdering(left, right, rotation);
+}
+
+/// @brief The index (i * cols + j) after alignStereoOrdering applied `rotation` to a view of
+/// `board` of the corner that had linear index `index` before (the inverse turn; `rotation`
+/// 1 or 3 only for square boards).
+inline int alignedCornerIndex(const BoardSize& board, int rotation, int index) {
+  int x, y;
+  boardRotation(4 - (rotation & 3), board.rows, board.cols, index / board.cols, index % board.cols,
+                x, y);
+  return x * board.cols + y;
+}
+
+/// @brief Carries the rotation that alignStereoOrdering applied to a view of `board` over to
+/// a list of that view's corners (anything with an int `index` member, e.g. a CornerList of
+/// f6d/calib/calibrate.hpp): every `index` becomes alignedCornerIndex(board, rotation, index).
+template <class Corners>
+void alignCornerIndices(const BoardSize& board, int rotation, Corners& corners) {
+  if ((rotation & 3) == 0) return;
+  for (auto& c : corners) c.index = alignedCornerIndex(board, rotation, c.index);
 }
 
 }  // namespace f6d::calib

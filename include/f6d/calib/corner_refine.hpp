@@ -825,17 +825,21 @@ RefinedCorner refineCornerGradient(ImageView<const T> image, const Eigen::Vector
   return detail::refineCornerGradientImpl(image, start, options);
 }
 
-/// @brief Refines many corners with the model fit, in parallel (fixed chunks: results do not
-/// depend on the thread count). Seeds with radius 0 use options.radius; out is resized.
-template <typename T>
-void refineCornersModel(ImageView<const T> image, const std::vector<CornerSeed>& seeds,
-                        std::vector<RefinedCorner>& out, const CornerModelOptions& options = {},
-                        int threads = 0) {
+namespace detail {
+
+/// The batch loop of refineCornersModel / refineCornersGradient: validates the options and the
+/// seeds' radii (messages name `who`), resizes `out`, and sets out[i] = refine(seeds[i], the
+/// options with the seed's radius when it has one) in fixed chunks of 64 seeds (results do not
+/// depend on the thread count).
+template <class Options, class Refine>
+void refineCornersBatch(const char* who, const std::vector<CornerSeed>& seeds,
+                        std::vector<RefinedCorner>& out, const Options& options, int threads,
+                        Refine&& refine) {
   options.validate();
   for (const CornerSeed& s : seeds)
-    require(s.radius == 0 || (s.radius >= kMinCornerRadius && s.radius <= kMaxCornerRadius),
-            "calib::refineCornersModel: seed radius ", s.radius, " outside [", kMinCornerRadius,
-            ", ", kMaxCornerRadius, "]");
+    require(s.radius == 0 || (s.radius >= kMinCornerRadius && s.radius <= kMaxCornerRadius), who,
+            ": seed radius ", s.radius, " outside [", kMinCornerRadius, ", ", kMaxCornerRadius,
+            "]");
   out.resize(seeds.size());
   const int n = static_cast<int>(seeds.size());
   parallelForChunks(
@@ -843,14 +847,28 @@ void refineCornersModel(ImageView<const T> image, const std::vector<CornerSeed>&
       [&](int b, int e) {
         for (int i = b; i < e; ++i) {
           const CornerSeed& s = seeds[static_cast<std::size_t>(i)];
-          CornerModelOptions o = options;
+          Options o = options;
           if (s.radius > 0) o.radius = s.radius;
-          const bool angles = s.has_edge_angles && s.edge_angles.allFinite();
-          out[static_cast<std::size_t>(i)] = detail::refineCornerModelImpl(
-              image, s.position, angles ? &s.edge_angles : nullptr, o);
+          out[static_cast<std::size_t>(i)] = refine(s, o);
         }
       },
       threads);
+}
+
+}  // namespace detail
+
+/// @brief Refines many corners with the model fit, in parallel (fixed chunks: results do not
+/// depend on the thread count). Seeds with radius 0 use options.radius; out is resized.
+template <typename T>
+void refineCornersModel(ImageView<const T> image, const std::vector<CornerSeed>& seeds,
+                        std::vector<RefinedCorner>& out, const CornerModelOptions& options = {},
+                        int threads = 0) {
+  detail::refineCornersBatch("calib::refineCornersModel", seeds, out, options, threads,
+                             [&](const CornerSeed& s, const CornerModelOptions& o) {
+                               const bool angles = s.has_edge_angles && s.edge_angles.allFinite();
+                               return detail::refineCornerModelImpl(
+                                   image, s.position, angles ? &s.edge_angles : nullptr, o);
+                             });
 }
 
 /// @brief Refines many corners with the gradient refiner, in parallel (as refineCornersModel;
@@ -859,24 +877,10 @@ template <typename T>
 void refineCornersGradient(ImageView<const T> image, const std::vector<CornerSeed>& seeds,
                            std::vector<RefinedCorner>& out,
                            const CornerGradientOptions& options = {}, int threads = 0) {
-  options.validate();
-  for (const CornerSeed& s : seeds)
-    require(s.radius == 0 || (s.radius >= kMinCornerRadius && s.radius <= kMaxCornerRadius),
-            "calib::refineCornersGradient: seed radius ", s.radius, " outside [", kMinCornerRadius,
-            ", ", kMaxCornerRadius, "]");
-  out.resize(seeds.size());
-  const int n = static_cast<int>(seeds.size());
-  parallelForChunks(
-      0, n, (n + 63) / 64,
-      [&](int b, int e) {
-        for (int i = b; i < e; ++i) {
-          const CornerSeed& s = seeds[static_cast<std::size_t>(i)];
-          CornerGradientOptions o = options;
-          if (s.radius > 0) o.radius = s.radius;
-          out[static_cast<std::size_t>(i)] = detail::refineCornerGradientImpl(image, s.position, o);
-        }
-      },
-      threads);
+  detail::refineCornersBatch("calib::refineCornersGradient", seeds, out, options, threads,
+                             [&](const CornerSeed& s, const CornerGradientOptions& o) {
+                               return detail::refineCornerGradientImpl(image, s.position, o);
+                             });
 }
 
 /// @name Overloads for Image<T> and mutable views (deduction does not see the conversion).

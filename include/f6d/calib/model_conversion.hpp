@@ -159,31 +159,30 @@ VecN undistorted(double fx, double fy, double cx, double cy) {
   return p;
 }
 
+/// The part of ConversionTraits that the models whose parameters start with fx, fy, cx, cy and
+/// the distortion coefficients share: start undistorted, valid with positive finite focal
+/// lengths.
+template <class M>
+struct FocalConversionTraits {
+  using Model = M;
+  static constexpr bool kDefined = true;
+  static typename Model::VecN initial(double fx, double fy, double cx, double cy) {
+    return undistorted<typename Model::VecN>(fx, fy, cx, cy);
+  }
+  static bool isValid(const typename Model::VecN& p) {
+    return p.allFinite() && positiveFocal(p[0], p[1]);
+  }
+};
+
 }  // namespace detail
 
 template <>
-struct ConversionTraits<Pinhole<double>> {
-  using Model = Pinhole<double>;
-  static constexpr bool kDefined = true;
-  static Model::VecN initial(double fx, double fy, double cx, double cy) {
-    return detail::undistorted<Model::VecN>(fx, fy, cx, cy);
-  }
-  static bool isValid(const Model::VecN& p) {
-    return p.allFinite() && detail::positiveFocal(p[0], p[1]);
-  }
+struct ConversionTraits<Pinhole<double>> : detail::FocalConversionTraits<Pinhole<double>> {
   static Model make(const Model::VecN& p, double) { return Model(p); }
 };
 
 template <>
-struct ConversionTraits<Equidistant<double>> {
-  using Model = Equidistant<double>;
-  static constexpr bool kDefined = true;
-  static Model::VecN initial(double fx, double fy, double cx, double cy) {
-    return detail::undistorted<Model::VecN>(fx, fy, cx, cy);
-  }
-  static bool isValid(const Model::VecN& p) {
-    return p.allFinite() && detail::positiveFocal(p[0], p[1]);
-  }
+struct ConversionTraits<Equidistant<double>> : detail::FocalConversionTraits<Equidistant<double>> {
   /// max_theta below pi (the model's open limit).
   static Model make(const Model::VecN& p, double max_theta) {
     return Model(p, std::min(max_theta, 3.14159265358979323846 * (1 - 1e-9)));
@@ -191,15 +190,8 @@ struct ConversionTraits<Equidistant<double>> {
 };
 
 template <>
-struct ConversionTraits<KannalaBrandt4<double>> {
-  using Model = KannalaBrandt4<double>;
-  static constexpr bool kDefined = true;
-  static Model::VecN initial(double fx, double fy, double cx, double cy) {
-    return detail::undistorted<Model::VecN>(fx, fy, cx, cy);
-  }
-  static bool isValid(const Model::VecN& p) {
-    return p.allFinite() && detail::positiveFocal(p[0], p[1]);
-  }
+struct ConversionTraits<KannalaBrandt4<double>>
+    : detail::FocalConversionTraits<KannalaBrandt4<double>> {
   static Model make(const Model::VecN& p, double max_theta) {
     return Model(p, std::min(max_theta, Model::kDefaultMaxTheta));
   }
