@@ -1,5 +1,6 @@
 // Stereo post-processing (left-right check, speckles, median, hole filling) and the
 // Middlebury evaluation, against hand-made cases; disparity image conversions.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -120,6 +121,37 @@ TEST_CASE("3x3 median of valid pixels", "[stereo][post]") {
   // (2,1): {2,3,4,100,7,10,11,12} (invalid skipped) -> lower median 7
   CHECK(d.at(2, 1) == 7.f);
   CHECK(!d.valid(3, 1));  // invalid stays invalid
+}
+
+TEST_CASE("3x3 median equals a sort of the valid neighbours (random maps)", "[stereo][post]") {
+  std::mt19937 rng(17);
+  PostprocessWorkspace ws;
+  for (const int invalid_pct : {0, 3, 20, 60, 100}) {
+    for (const Size size : {Size{1, 1}, Size{2, 5}, Size{3, 3}, Size{37, 11}, Size{130, 24}}) {
+      std::uniform_int_distribution<int> value(-2047 * 16, 2047 * 16), pct(0, 99);
+      DisparityImage d;
+      d.resize(size.width, size.height);
+      for (int y = 0; y < size.height; ++y)
+        for (int x = 0; x < size.width; ++x)
+          d.raw(x, y) = pct(rng) < invalid_pct ? kInvalidDisparity : std::int16_t(value(rng));
+      DisparityImage m = d;
+      medianFilter3x3(m, ws);
+      long wrong = 0;
+      for (int y = 0; y < size.height; ++y)
+        for (int x = 0; x < size.width; ++x) {
+          std::vector<std::int16_t> v;
+          for (int yy = std::max(0, y - 1); yy <= std::min(size.height - 1, y + 1); ++yy)
+            for (int xx = std::max(0, x - 1); xx <= std::min(size.width - 1, x + 1); ++xx)
+              if (d.valid(xx, yy)) v.push_back(d.raw(xx, yy));
+          std::sort(v.begin(), v.end());
+          const std::int16_t want =
+              d.valid(x, y) ? v[(v.size() - 1) / 2] : std::int16_t(kInvalidDisparity);
+          wrong += m.raw(x, y) != want;
+        }
+      INFO(size.width << "x" << size.height << ", " << invalid_pct << " % invalid");
+      CHECK(wrong == 0);
+    }
+  }
 }
 
 TEST_CASE("Hole filling: occlusions from the background, mismatches interpolated",

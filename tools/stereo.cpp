@@ -14,12 +14,15 @@
 // PREFIX_right.png, PREFIX_rectified.png (both with epipolar lines), the disparity as above
 // and the point cloud PREFIX.ply (grey values and sigma_z). Run with --help for the options.
 // Exit codes: 0 success, 1 error (message names the input), 2 bad usage.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <limits>
+#include <memory>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -55,14 +58,18 @@ using namespace f6d::stereo;
 
 namespace {
 
-const char* kUsage = R"(usage: f6d-stereo LEFT RIGHT [options]
-       f6d-stereo LEFT RIGHT (--rig FILE | --opencv-rig FILE | --ros-info L.yaml R.yaml) [options]
+const char* kUsage = R"(usage: f6d-stereo LEFT RIGHT [LEFT RIGHT ...] [options]
+       f6d-stereo LEFT RIGHT [...] (--rig FILE | --opencv-rig FILE | --ros-info L.yaml R.yaml)
+                  [options]
 Dense disparity (left image is the reference) by Semi-Global Matching or hierarchical ZSSD.
 Writes PREFIX.pfm (pixels, +inf = no disparity), PREFIX.png (coloured, unmatched dark green)
 and PREFIX_confidence.pfm (SGM: per-pixel confidence in [0, 1]; 0 where there is no
 disparity or where hole filling gave one).
 Without a rig the pair must be rectified already; with one it is rectified first and
 PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply are written too.
+Several pairs are matched in turn by the same matcher (a sequence): the outputs of pair i are
+PREFIX_000i.*, and the stage times of the first frame (cold) and the median of the others
+(warm) are printed at the end.
 
   -o, --out PREFIX         output prefix (default: disparity)
   --matcher sgm|zssd       Semi-Global Matching (default) or hierarchical zero-mean SSD
@@ -143,7 +150,8 @@ PREFIX_left.png, PREFIX_right.png, PREFIX_rectified.png and the cloud PREFIX.ply
 )";
 
 struct Options {
-  std::string left, right, out = "disparity", cost = "census", right_out;
+  std::vector<std::string> inputs;  // LEFT RIGHT [LEFT RIGHT ...]
+  std::string out = "disparity", cost = "census", right_out;
   std::string matcher = "sgm";
   int paths = 8, dmin = 0, dmax = 64, threads = 0;
   int window_w = 9, window_h = 7;
@@ -411,16 +419,14 @@ Options parse(int argc, char** argv) {
     } else if (!a.empty() && a[0] == '-') {
       kCli.usageError("unknown option '" + a + "'");
     } else {
-      if (positional == 0)
-        o.left = a;
-      else if (positional == 1)
-        o.right = a;
-      else
-        kCli.usageError("too many arguments ('" + a + "')");
+      o.inputs.push_back(a);
       ++positional;
     }
   }
-  if (positional != 2) kCli.usageError("need LEFT and RIGHT images");
+  if (positional < 2) kCli.usageError("need LEFT and RIGHT images");
+  if (positional % 2 != 0)
+    kCli.usageError("images come in pairs (LEFT RIGHT [LEFT RIGHT ...]); '" + o.inputs.back() +
+                    "' has no partner");
   const int rigs = int(!o.rig.empty()) + int(!o.opencv_rig.empty()) + int(!o.ros_left.empty());
   if (rigs > 1) kCli.usageError("give one of --rig, --opencv-rig and --ros-info");
   if (o.rigMode()) {
@@ -467,16 +473,52 @@ double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+/// Stage times of one frame (ms), in the order the stages run; the first is the total.
+using StageTimes = std::vector<std::pair<std::string, double>>;
+
 /// What one matching produced (both modes).
 struct Outputs {
   DisparityImage d, dr;
   Image<std::uint8_t> confidence;  // empty: the matcher has none
   bool has_right = false;
   float vis_dmin = 0.f, vis_dmax = 64.f;  // colour scale of PREFIX.png
-  std::string timing;                     // for the summary line
+  Size input;                             // of the input images
+  std::string setup;                      // what was matched (rectification, range)
+  StageTimes times;
   std::vector<io::PlyPoint> cloud;
   bool has_cloud = false;
 };
+
+/// Images of the rectified pair written by rig mode.
+struct RectifiedImages {
+  Image<std::uint8_t> left, right;
+  Image<Rgb8> pair;  // stacked, lens-invalid pixels tinted, epipolar lines
+};
+
+/// The input pairs, read one at a time: the same size within a pair and over the sequence.
+class Frames {
+ public:
+  explicit Frames(const std::vector<std::string>& inputs) : inputs_(inputs) {}
+  int count() const { return int(inputs_.size() / 2); }
+  const std::string& left(int i) const { return inputs_[std::size_t(2 * i)]; }
+  const std::string& right(int i) const { return inputs_[std::size_t(2 * i + 1)]; }
+  void read(int i, Image<std::uint8_t>& l, Image<std::uint8_t>& r) const {
+    l = io::readGray8(left(i));
+    r = io::readGray8(right(i));
+    require(l.size() == r.size(), "the images differ in size: '", left(i), "' is ", l.width(), "x",
+            l.height(), ", '", right(i), "' is ", r.width(), "x", r.height());
+    if (i == 0) first_ = l.size();
+    require(l.size() == first_, "the pairs differ in size: '", left(i), "' is ", l.width(), "x",
+            l.height(), ", '", left(0), "' is ", first_.width, "x", first_.height);
+  }
+
+ private:
+  std::vector<std::string> inputs_;
+  mutable Size first_{};
+};
+
+/// Called after every frame with its outputs (rectified images in rig mode, else nullptr).
+using Emit = std::function<void(int, Outputs&, RectifiedImages*)>;
 
 CensusParams censusParams(const Options& o) {
   CensusParams cp;
@@ -489,62 +531,104 @@ CensusParams censusParams(const Options& o) {
   return cp;
 }
 
+/// The cloud of a rectified pinhole pair (--focal, --baseline).
+struct RectifiedCloud {
+  std::unique_ptr<DisparityTriangulator<PinholeStereo<double>>> tri;
+  PointCloud cloud;
+  Image<float> depth, range;
+
+  void run(const Options& o, const Image<std::uint8_t>& l, Outputs& out) {
+    if (o.focal == 0.0 || o.no_ply) return;
+    if (!tri) {
+      require(std::isfinite(o.focal) && o.focal > 0.0, "--focal must be positive, got ", o.focal);
+      require(std::isfinite(o.baseline) && o.baseline > 0.0, "--baseline must be positive, got ",
+              o.baseline);
+      const double cx = std::isnan(o.cx) ? 0.5 * (l.width() - 1) : o.cx;
+      const double cy = std::isnan(o.cy) ? 0.5 * (l.height() - 1) : o.cy;
+      const PinholeStereo<double> geometry(o.focal, o.focal, cx, cy, o.baseline);
+      TriangulationOptions topt;
+      topt.max_range = float(o.max_range);
+      topt.include_filled = o.cloud_filled;
+      tri = std::make_unique<DisparityTriangulator<PinholeStereo<double>>>(
+          geometry, Eigen::Isometry3d::Identity(), topt, l.size());
+    }
+    const auto t0 = Clock::now();
+    tri->run(out.d, l.view(), cloud, depth, range, out.confidence.view());
+    out.times.emplace_back("triangulate", msSince(t0));
+    out.times[0].second += out.times.back().second;
+    cloudToPly(cloud, CloudFrame::kRectified, out.cloud);
+    out.has_cloud = true;
+  }
+};
+
 // ------------------------------------------------------------------------------------------
 // Rectified pair
 // ------------------------------------------------------------------------------------------
 
 template <class Cost, int Paths>
-void run(const Options& o, const Image<std::uint8_t>& l, const Image<std::uint8_t>& r, Cost cost,
-         Outputs& out) {
+void run(const Options& o, const Frames& frames, Cost cost, const Emit& emit) {
   SemiGlobalMatcher<Cost, Paths> sgm(o.sgm, std::move(cost));
-  sgm.compute(l, r, DisparityRange::uniform(l.width(), o.dmin, o.dmax), out.d);
-  out.dr = sgm.rightDisparity();
-  out.confidence = sgm.confidence();
-  out.has_right = true;
-  const SgmTimings& t = sgm.timings();
-  char buf[160];
-  std::snprintf(buf, sizeof buf, "%.1f ms (prepare %.1f, aggregate %.1f, post %.1f)", t.total_ms,
-                t.prepare_ms, t.aggregate_ms, t.post_ms);
-  out.timing = buf;
+  RectifiedCloud cloud;
+  Image<std::uint8_t> l, r;
+  Outputs out;
+  for (int i = 0; i < frames.count(); ++i) {
+    frames.read(i, l, r);
+    out.input = l.size();
+    sgm.compute(l, r, o.dmin, o.dmax, out.d);
+    out.dr = sgm.rightDisparity();
+    out.confidence = sgm.confidence();
+    out.has_right = true;
+    const SgmTimings& t = sgm.timings();
+    out.times = {{"total", t.total_ms},
+                 {"prepare", t.prepare_ms},
+                 {"aggregate", t.aggregate_ms},
+                 {"post", t.post_ms}};
+    cloud.run(o, l, out);
+    emit(i, out, nullptr);
+  }
 }
 
 template <class Cost>
-void runPaths(const Options& o, const Image<std::uint8_t>& l, const Image<std::uint8_t>& r,
-              Cost cost, Outputs& out) {
+void runPaths(const Options& o, const Frames& frames, Cost cost, const Emit& emit) {
   if (o.paths == 4)
-    run<Cost, 4>(o, l, r, std::move(cost), out);
+    run<Cost, 4>(o, frames, std::move(cost), emit);
   else if (o.paths == 8)
-    run<Cost, 8>(o, l, r, std::move(cost), out);
+    run<Cost, 8>(o, frames, std::move(cost), emit);
   else
-    run<Cost, 16>(o, l, r, std::move(cost), out);
+    run<Cost, 16>(o, frames, std::move(cost), emit);
 }
 
-void runRectified(const Options& o, const Image<std::uint8_t>& l, const Image<std::uint8_t>& r,
-                  Outputs& out) {
+void runRectified(const Options& o, const Frames& frames, const Emit& emit) {
   require(o.dmax > o.dmin, "--dmin ", o.dmin, " / --dmax ", o.dmax,
           ": the range [dmin, dmax) is empty");
-  out.vis_dmin = float(std::max(0, o.dmin));
-  out.vis_dmax = float(o.dmax);
   if (o.matcher == "zssd") {
     HierarchicalZssdParams zp = o.zssd;
     zp.min_disparity = o.dmin;
     zp.num_disparities = o.dmax - o.dmin;
     HierarchicalZssd zssd(zp);
-    const auto t0 = Clock::now();
-    zssd.compute(l, r, out.d);
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "%.1f ms", msSince(t0));
-    out.timing = buf;
+    RectifiedCloud cloud;
+    Image<std::uint8_t> l, r;
+    Outputs out;
+    for (int i = 0; i < frames.count(); ++i) {
+      frames.read(i, l, r);
+      out.input = l.size();
+      const auto t0 = Clock::now();
+      zssd.compute(l, r, out.d);
+      out.times = {{"total", msSince(t0)}};
+      cloud.run(o, l, out);
+      emit(i, out, nullptr);
+    }
   } else if (o.cost == "census" || o.cost == "census-cs" || o.cost == "census-mean") {
-    runPaths(o, l, r, CensusCost(censusParams(o)), out);
+    runPaths(o, frames, CensusCost(censusParams(o)), emit);
   } else if (o.cost == "census+gradient") {
     CensusGradientParams gp;
     gp.census = censusParams(o);
-    runPaths(o, l, r, CensusGradientCost(gp), out);
+    runPaths(o, frames, CensusGradientCost(gp), emit);
   } else if (o.cost == "census+gradient+xagg") {
     CensusGradientParams gp;
     gp.census = censusParams(o);
-    runPaths(o, l, r, CrossAggregatedCost<CensusGradientCost>(o.xagg, CensusGradientCost(gp)), out);
+    runPaths(o, frames, CrossAggregatedCost<CensusGradientCost>(o.xagg, CensusGradientCost(gp)),
+             emit);
   } else {
     Options o2 = o;
     if (!o.p1_set) o2.sgm.p1 = MutualInformationCost::kDefaultP1;
@@ -552,25 +636,7 @@ void runRectified(const Options& o, const Image<std::uint8_t>& l, const Image<st
     MiParams mp;
     mp.census_weight = o.cost == "census+mi" ? 16 : 0;
     mp.census = censusParams(o);
-    runPaths(o2, l, r, MutualInformationCost(mp), out);
-  }
-  if (o.focal != 0.0 && !o.no_ply) {
-    require(std::isfinite(o.focal) && o.focal > 0.0, "--focal must be positive, got ", o.focal);
-    require(std::isfinite(o.baseline) && o.baseline > 0.0, "--baseline must be positive, got ",
-            o.baseline);
-    const double cx = std::isnan(o.cx) ? 0.5 * (l.width() - 1) : o.cx;
-    const double cy = std::isnan(o.cy) ? 0.5 * (l.height() - 1) : o.cy;
-    const PinholeStereo<double> geometry(o.focal, o.focal, cx, cy, o.baseline);
-    TriangulationOptions topt;
-    topt.max_range = float(o.max_range);
-    topt.include_filled = o.cloud_filled;
-    DisparityTriangulator<PinholeStereo<double>> tri(geometry, Eigen::Isometry3d::Identity(), topt,
-                                                     l.size());
-    PointCloud cloud;
-    Image<float> depth, range;
-    tri.run(out.d, l.view(), cloud, depth, range, out.confidence.view());
-    cloudToPly(cloud, CloudFrame::kRectified, out.cloud);
-    out.has_cloud = true;
+    runPaths(o2, frames, MutualInformationCost(mp), emit);
   }
 }
 
@@ -585,16 +651,27 @@ struct ToolConfig {
   using DenseStereo = Dense;
 };
 
-/// Images of the rectified pair written by rig mode.
-struct RectifiedImages {
-  Image<std::uint8_t> left, right;
-  Image<Rgb8> pair;  // stacked, lens-invalid pixels tinted, epipolar lines
-};
+/// The SGM stage times of a pipeline's matcher (the inner one of a RoadAligned), or nullptr.
+template <class M>
+const SgmTimings* sgmTimings(const M& m) {
+  if constexpr (std::is_same_v<std::decay_t<decltype(std::declval<const M&>().timings())>,
+                               SgmTimings>)
+    return &m.timings();
+  else
+    return nullptr;
+}
+template <class M>
+const SgmTimings* sgmTimings(const RoadAligned<M>& m) {
+  return sgmTimings(m.matcher());
+}
+template <>
+const SgmTimings* sgmTimings(const HierarchicalZssd&) {
+  return nullptr;
+}
 
 template <class Config, class MatcherParams>
 void runPipeline(const Options& o, const StereoRig<typename Config::Camera>& rig,
-                 const Image<std::uint8_t>& l, const Image<std::uint8_t>& r,
-                 const MatcherParams& mp, Outputs& out, RectifiedImages& ri) {
+                 const Frames& frames, const MatcherParams& mp, const Emit& emit) {
   using Pipeline = StereoPipeline<Config>;
   typename Pipeline::Params p;
   p.rectification.size = o.rect_size;
@@ -607,39 +684,59 @@ void runPipeline(const Options& o, const StereoRig<typename Config::Camera>& rig
   p.triangulation.include_filled = o.cloud_filled;
   Pipeline pipeline(rig, p);
   StereoFrameResult res;
-  pipeline.prepareResult(res);  // buffers sized (and touched) before the timed frame
-  pipeline.process(l, r, res);
-  out.d = res.disparity;
-  if (denseConfidence(pipeline.matcher())) out.confidence = res.confidence;
-  out.vis_dmin = 0.f;
-  out.vis_dmax = float(std::max(1, pipeline.disparityRange().maxDisparity()));
-  const StereoTimings& t = res.timings;
+  pipeline.prepareResult(res);  // buffers sized (and touched) before the first frame
+  Image<std::uint8_t> l, r;
+  Outputs out;
+  RectifiedImages ri;
   char buf[256];
   std::snprintf(buf, sizeof buf,
-                "%s rectification %dx%d, disparities [0, %d) per column; tables %.1f ms once, "
-                "%.1f ms per frame (remap %.1f, match %.1f, mask %.1f, triangulate %.1f)",
+                "%s rectification %dx%d, disparities [0, %d) per column, tables %.1f ms once",
                 Pipeline::kCylindrical ? "cylindrical" : "planar", o.rect_size.width,
                 o.rect_size.height, pipeline.disparityRange().maxDisparity(),
-                pipeline.buildMilliseconds(), t.total_ms, t.remap_ms, t.match_ms, t.mask_ms,
-                t.triangulate_ms);
-  out.timing = buf;
-  ri.left = res.left;
-  ri.right = res.right;
-  ri.pair = viz::rectifiedPairPicture(res.left, res.right, pipeline.validMask(StereoSide::kLeft),
-                                      pipeline.validMask(StereoSide::kRight),
-                                      std::max(8, o.rect_size.height / 16));
-  if (!o.no_ply) {
-    cloudToPly(res.cloud, o.ply_frame == "vehicle" ? CloudFrame::kVehicle : CloudFrame::kRectified,
-               out.cloud);
-    out.has_cloud = true;
+                pipeline.buildMilliseconds());
+  out.setup = buf;
+  for (int i = 0; i < frames.count(); ++i) {
+    frames.read(i, l, r);
+    require(l.size() == rig.image_size, "the rig is for ", rig.image_size.width, "x",
+            rig.image_size.height, " images, but '", frames.left(i), "' is ", l.width(), "x",
+            l.height());
+    out.input = l.size();
+    pipeline.process(l, r, res);
+    out.d = res.disparity;
+    if (denseConfidence(pipeline.matcher())) out.confidence = res.confidence;
+    out.vis_dmin = 0.f;
+    out.vis_dmax = float(std::max(1, pipeline.disparityRange().maxDisparity()));
+    const StereoTimings& t = res.timings;
+    out.times = {{"total", t.total_ms},
+                 {"remap", t.remap_ms},
+                 {"match", t.match_ms},
+                 {"mask", t.mask_ms},
+                 {"triangulate", t.triangulate_ms}};
+    if (const SgmTimings* st = sgmTimings(pipeline.matcher())) {
+      out.times.emplace_back("sgm prepare", st->prepare_ms);
+      out.times.emplace_back("aggregate", st->aggregate_ms);
+      out.times.emplace_back("post", st->post_ms);
+    }
+    ri.left = res.left;
+    ri.right = res.right;
+    ri.pair = viz::rectifiedPairPicture(res.left, res.right, pipeline.validMask(StereoSide::kLeft),
+                                        pipeline.validMask(StereoSide::kRight),
+                                        std::max(8, o.rect_size.height / 16));
+    if (!o.no_ply) {
+      cloudToPly(res.cloud,
+                 o.ply_frame == "vehicle" ? CloudFrame::kVehicle : CloudFrame::kRectified,
+                 out.cloud);
+      out.has_cloud = true;
+    }
+    emit(i, out, &ri);
   }
 }
 
 template <class Cam, class Virt>
-void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Image<std::uint8_t>& l,
-                const Image<std::uint8_t>& r, Outputs& out, RectifiedImages& ri) {
+void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Frames& frames,
+                const Emit& emit) {
   if (o.matcher == "zssd") {
-    runPipeline<ToolConfig<Cam, Virt, HierarchicalZssd>>(o, rig, l, r, o.zssd, out, ri);
+    runPipeline<ToolConfig<Cam, Virt, HierarchicalZssd>>(o, rig, frames, o.zssd, emit);
     return;
   }
   // One pipeline type per combination the options offer: the road options choose the matcher
@@ -656,7 +753,7 @@ void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Image<std::ui
           mp.sgm = o.sgm;
           mp.cost = DisparityPriorCost<Cost>(cost);
           mp.road.prior_weight = o.ground_prior;
-          runPipeline<ToolConfig<Cam, Virt, Road>>(o, rig, l, r, mp, out, ri);
+          runPipeline<ToolConfig<Cam, Virt, Road>>(o, rig, frames, mp, emit);
           return;
         }
       }
@@ -665,12 +762,12 @@ void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Image<std::ui
         typename DenseStereoTraits<Road>::Params mp;
         mp.sgm = o.sgm;
         mp.cost = cost;
-        runPipeline<ToolConfig<Cam, Virt, Road>>(o, rig, l, r, mp, out, ri);
+        runPipeline<ToolConfig<Cam, Virt, Road>>(o, rig, frames, mp, emit);
       } else {
         typename DenseStereoTraits<Matcher>::Params mp;
         mp.sgm = o.sgm;
         mp.cost = cost;
-        runPipeline<ToolConfig<Cam, Virt, Matcher>>(o, rig, l, r, mp, out, ri);
+        runPipeline<ToolConfig<Cam, Virt, Matcher>>(o, rig, frames, mp, emit);
       }
     };
     if (o.paths == 8)
@@ -705,83 +802,133 @@ std::string rigName(const Options& o) {
   return o.ros_left + "' + '" + o.ros_right;
 }
 
+/// "total 12.3 (remap 0.4, match 10.1, ...)" of one frame's stage times.
+std::string formatTimes(const StageTimes& t) {
+  std::string s;
+  char buf[64];
+  for (std::size_t k = 0; k < t.size(); ++k) {
+    std::snprintf(buf, sizeof buf, "%s%s %.1f",
+                  k == 1  ? " ("
+                  : k > 1 ? ", "
+                          : "",
+                  t[k].first.c_str(), t[k].second);
+    s += buf;
+  }
+  if (t.size() > 1) s += ")";
+  return s + " ms";
+}
+
+/// Per stage, the median over frames [1, n) of the recorded times (the warm frames).
+StageTimes warmMedian(const std::vector<StageTimes>& all) {
+  StageTimes m = all.front();
+  for (std::size_t k = 0; k < m.size(); ++k) {
+    std::vector<double> v;
+    for (std::size_t i = 1; i < all.size(); ++i) v.push_back(all[i][k].second);
+    std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
+    m[k].second = v[v.size() / 2];
+  }
+  return m;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   Options o = parse(argc, argv);
   try {
     if (o.threads > 0) setNumThreads(o.threads);
-    const Image<std::uint8_t> l = io::readGray8(o.left);
-    const Image<std::uint8_t> r = io::readGray8(o.right);
-    require(l.size() == r.size(), "the images differ in size: '", o.left, "' is ", l.width(), "x",
-            l.height(), ", '", o.right, "' is ", r.width(), "x", r.height());
-    Outputs out;
-    RectifiedImages ri;
-    if (o.rigMode()) {
-      const io::AnyStereoRig rig = loadRig(o, l.size());
-      std::visit(
-          [&](const auto& typed) {
-            require(typed.image_size == l.size(), "rig '", rigName(o), "' is for ",
-                    typed.image_size.width, "x", typed.image_size.height, " images, but '", o.left,
-                    "' is ", l.width(), "x", l.height());
-            using Cam = std::decay_t<decltype(typed.left)>;
-            if (o.rectify == "planar")
-              runVirtual<Cam, Pinhole<double>>(o, typed, l, r, out, ri);
-            else
-              runVirtual<Cam, Cylindrical<double>>(o, typed, l, r, out, ri);
-          },
-          rig);
-    } else {
-      runRectified(o, l, r, out);
-    }
-    std::vector<std::string> written;
-    Image<float> f;
-    out.d.toFloat(f);
-    io::writePfm(o.out + ".pfm", std::as_const(f).view());
-    written.push_back(o.out + ".pfm");
-    Image<Rgb8> c;
-    viz::colorizeDisparity(out.d, out.vis_dmin, out.vis_dmax, c);
-    io::writeImage(o.out + ".png", std::as_const(c).view());
-    written.push_back(o.out + ".png");
-    if (!out.confidence.empty()) {
-      Image<float> cf(out.confidence.size());
-      for (int y = 0; y < cf.height(); ++y)
-        for (int x = 0; x < cf.width(); ++x) cf(x, y) = float(out.confidence(x, y)) / 255.f;
-      io::writePfm(o.out + "_confidence.pfm", std::as_const(cf).view());
-      written.push_back(o.out + "_confidence.pfm");
-    }
-    if (o.rigMode()) {
-      io::writeImage(o.out + "_left.png", std::as_const(ri.left).view());
-      io::writeImage(o.out + "_right.png", std::as_const(ri.right).view());
-      io::writeImage(o.out + "_rectified.png", std::as_const(ri.pair).view());
-      written.insert(written.end(),
-                     {o.out + "_left.png", o.out + "_right.png", o.out + "_rectified.png"});
-    }
-    if (!o.right_out.empty() && out.has_right) {
-      Image<float> fr;
-      out.dr.toFloat(fr);
-      io::writePfm(o.right_out, std::as_const(fr).view());
-      written.push_back(o.right_out);
-    }
-    if (out.has_cloud) {
-      const std::string ply = o.ply.empty() ? o.out + ".ply" : o.ply;
-      io::PlyOptions po;
-      po.binary = !o.ascii;
-      po.sigma = true;
-      po.comment = "f6d-stereo " + o.left + " " + o.right;
-      io::writePly(ply, out.cloud, po);
-      written.push_back(ply + " (" + std::to_string(out.cloud.size()) + " points)");
-    }
-    if (!o.quiet) {
-      std::printf("%s: %dx%d, %s, %s: %.1f%% matched, %s, %d threads\n", o.left.c_str(), l.width(),
-                  l.height(),
+    const Frames frames(o.inputs);
+    const int n = frames.count();
+    std::vector<StageTimes> times;
+    // Writes the outputs of frame i (PREFIX.* for one pair, PREFIX_NNNN.* for several).
+    const Emit emit = [&](int i, Outputs& out, RectifiedImages* ri) {
+      times.push_back(out.times);
+      char suffix[32] = "";
+      if (n > 1) std::snprintf(suffix, sizeof suffix, "_%04d", i);
+      const std::string prefix = o.out + suffix;
+      std::vector<std::string> written;
+      Image<float> f;
+      out.d.toFloat(f);
+      io::writePfm(prefix + ".pfm", std::as_const(f).view());
+      written.push_back(prefix + ".pfm");
+      Image<Rgb8> c;
+      viz::colorizeDisparity(out.d, out.vis_dmin, out.vis_dmax, c);
+      io::writeImage(prefix + ".png", std::as_const(c).view());
+      written.push_back(prefix + ".png");
+      long filled = 0;
+      if (!out.confidence.empty()) {
+        Image<float> cf(out.confidence.size());
+        for (int y = 0; y < cf.height(); ++y)
+          for (int x = 0; x < cf.width(); ++x) {
+            cf(x, y) = float(out.confidence(x, y)) / 255.f;
+            filled += isFilled(out.d, out.confidence.view(), x, y);
+          }
+        io::writePfm(prefix + "_confidence.pfm", std::as_const(cf).view());
+        written.push_back(prefix + "_confidence.pfm");
+      }
+      if (ri) {
+        io::writeImage(prefix + "_left.png", std::as_const(ri->left).view());
+        io::writeImage(prefix + "_right.png", std::as_const(ri->right).view());
+        io::writeImage(prefix + "_rectified.png", std::as_const(ri->pair).view());
+        written.insert(written.end(),
+                       {prefix + "_left.png", prefix + "_right.png", prefix + "_rectified.png"});
+      }
+      if (!o.right_out.empty() && out.has_right) {
+        Image<float> fr;
+        out.dr.toFloat(fr);
+        const std::string path = n > 1 ? o.right_out + suffix : o.right_out;
+        io::writePfm(path, std::as_const(fr).view());
+        written.push_back(path);
+      }
+      if (out.has_cloud) {
+        std::string ply = o.ply.empty() ? prefix + ".ply" : o.ply;
+        if (!o.ply.empty() && n > 1) {
+          const std::size_t dot = ply.rfind('.');
+          ply = dot == std::string::npos ? ply + suffix
+                                         : ply.substr(0, dot) + suffix + ply.substr(dot);
+        }
+        io::PlyOptions po;
+        po.binary = !o.ascii;
+        po.sigma = true;
+        po.comment = "f6d-stereo " + frames.left(i) + " " + frames.right(i);
+        io::writePly(ply, out.cloud, po);
+        written.push_back(ply + " (" + std::to_string(out.cloud.size()) + " points)");
+      }
+      if (o.quiet) return;
+      const double pixels = double(out.d.width()) * double(out.d.height());
+      char fill[48] = "";
+      if (filled > 0) std::snprintf(fill, sizeof fill, " (%.1f%% filled)", 100.0 * filled / pixels);
+      std::printf("%s: %dx%d, %s, %s: %.1f%% matched%s, %s%s%s, %d threads\n",
+                  frames.left(i).c_str(), out.input.width, out.input.height,
                   o.matcher == "zssd"
                       ? "hierarchical zssd"
                       : (o.cost + ", " + std::to_string(o.paths) + " paths").c_str(),
                   o.rigMode() ? ("rig '" + rigName(o) + "'").c_str() : "rectified pair",
-                  100.0 * double(out.d.countValid()) / double(out.d.width() * out.d.height()),
-                  out.timing.c_str(), numThreads());
+                  100.0 * double(out.d.countValid()) / pixels, fill, out.setup.c_str(),
+                  out.setup.empty() ? "" : "; ", formatTimes(out.times).c_str(), numThreads());
       for (const std::string& w : written) std::printf("  wrote %s\n", w.c_str());
+    };
+    if (o.rigMode()) {
+      const Image<std::uint8_t> first = io::readGray8(frames.left(0));
+      const io::AnyStereoRig rig = loadRig(o, first.size());
+      std::visit(
+          [&](const auto& typed) {
+            require(typed.image_size == first.size(), "rig '", rigName(o), "' is for ",
+                    typed.image_size.width, "x", typed.image_size.height, " images, but '",
+                    frames.left(0), "' is ", first.width(), "x", first.height());
+            using Cam = std::decay_t<decltype(typed.left)>;
+            if (o.rectify == "planar")
+              runVirtual<Cam, Pinhole<double>>(o, typed, frames, emit);
+            else
+              runVirtual<Cam, Cylindrical<double>>(o, typed, frames, emit);
+          },
+          rig);
+    } else {
+      runRectified(o, frames, emit);
+    }
+    if (n > 1 && !o.quiet) {
+      std::printf("%d frames: cold (first frame) %s\n", n, formatTimes(times.front()).c_str());
+      std::printf("%d frames: warm (median of the other %d) %s\n", n, n - 1,
+                  formatTimes(warmMedian(times)).c_str());
     }
   } catch (const Error& e) {
     std::fprintf(stderr, "f6d-stereo: error: %s\n", e.what());

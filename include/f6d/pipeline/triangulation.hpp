@@ -173,6 +173,14 @@ class DisparityTriangulator {
           sec2l_[x] = Scalar(1) + tl_[x] * tl_[x];
         }
       }
+      if constexpr (kTanTable) {
+        if (tan_d_.empty()) {
+          // tan(d / fu) of every positive stored disparity (1/16 px).
+          tan_d_.resize(std::size_t(stereo::kMaxDisparityLimit) * stereo::kDisparityScale + 1);
+          for (std::size_t r = 0; r < tan_d_.size(); ++r)
+            tan_d_[r] = tan(Scalar(r) / Scalar(stereo::kDisparityScale) / geometry_.fu());
+        }
+      }
     }
   }
 
@@ -219,9 +227,7 @@ class DisparityTriangulator {
               if (d[x] == stereo::kInvalidDisparity) continue;
               if (skip_filled && cf[x] == 0) continue;
               Vec3 p;
-              if (!point<false>(x, y, yn, Scalar(d[x]) / Scalar(stereo::kDisparityScale), p,
-                                nullptr))
-                continue;
+              if (!point<false>(x, y, yn, d[x], p, nullptr)) continue;
               const float r = float(p.norm());
               if (!std::isfinite(r)) continue;
               zr[x] = float(p.z());
@@ -255,7 +261,7 @@ class DisparityTriangulator {
               const float dx = float(d[x]) / float(stereo::kDisparityScale);
               Vec3 p;
               Mat33 J;
-              point<true>(x, y, yn, Scalar(d[x]) / Scalar(stereo::kDisparityScale), p, &J);
+              point<true>(x, y, yn, d[x], p, &J);
               CloudPoint& c = cloud.points[i++];
               c.p_rect = p.template cast<float>();
               c.p_vehicle = R_ * c.p_rect + t_;
@@ -285,6 +291,10 @@ class DisparityTriangulator {
 
  private:
   static constexpr bool kCylindrical = detail::IsCylindricalStereo<Geometry>::value;
+  /// Double cylindrical pairs take tan(a_l - d / fu) from the column's tan a_l and a table of
+  /// tan(d / fu) by the stored disparity, (tl - td) / (1 + tl td): no tangent per point.
+  /// (Float keeps tan(a_r), whose rounding the float geometry shares.)
+  static constexpr bool kTanTable = kCylindrical && std::is_same_v<Scalar, double>;
   static constexpr Scalar kHalfPi = Scalar(1.5707963267948966);
 
   /// (v - cv) / fv of row y.
@@ -300,7 +310,8 @@ class DisparityTriangulator {
   /// terms a_l, tan a_l, sec^2 a_l from tables and sec^2 a_r = 1 + tan^2 a_r: one tangent per
   /// point. Other geometries: their triangulate().
   template <bool kJacobian>
-  bool point(int x, int y, Scalar yn, Scalar d, Vec3& p, Mat33* J) const {
+  bool point(int x, int y, Scalar yn, std::int16_t raw, Vec3& p, Mat33* J) const {
+    const Scalar d = Scalar(raw) / Scalar(stereo::kDisparityScale);
     if constexpr (kCylindrical) {
       using std::abs;
       using std::tan;
@@ -309,16 +320,26 @@ class DisparityTriangulator {
       const Scalar ar = al_[i] - d / fu;
       if (!col_ok_[i] || !(d > Scalar(0)) || !(abs(ar) < kHalfPi))
         return detail::fail(p, kJacobian ? J : nullptr);
-      const Scalar tl = tl_[i], tr = tan(ar);
+      const Scalar tl = tl_[i];
+      Scalar tr;
+      if constexpr (kTanTable) {
+        const Scalar td = tan_d_[std::size_t(raw)];
+        tr = (tl - td) / (Scalar(1) + tl * td);
+      } else {
+        tr = tan(ar);
+      }
       const Scalar den = tl - tr;
       const Scalar Z = geometry_.baseline() / den;
       p << Z * tl, Z * yn, Z;
       if constexpr (kJacobian) {
+        // One division: the reciprocals of fu, fv and den.
+        const Scalar inv_fu = Scalar(1) / fu, inv_fv = Scalar(1) / geometry_.fv();
+        const Scalar g = -Z * (Z / geometry_.baseline()) * inv_fu;  // -Z / (den fu)
         const Scalar sec2l = sec2l_[i], sec2r = Scalar(1) + tr * tr;
-        const Scalar dZ_du = -Z / den * ((sec2l - sec2r) / fu);
-        const Scalar dZ_dd = -Z / den * (sec2r / fu);
-        *J << dZ_du * tl + Z * sec2l / fu, Scalar(0), dZ_dd * tl,  //
-            dZ_du * yn, Z / geometry_.fv(), dZ_dd * yn,            //
+        const Scalar dZ_du = g * (sec2l - sec2r);
+        const Scalar dZ_dd = g * sec2r;
+        *J << dZ_du * tl + Z * sec2l * inv_fu, Scalar(0), dZ_dd * tl,  //
+            dZ_du * yn, Z * inv_fv, dZ_dd * yn,                        //
             dZ_du, Scalar(0), dZ_dd;
       }
       (void)y;
@@ -337,6 +358,7 @@ class DisparityTriangulator {
   std::size_t reserve_points_ = 0;
   std::vector<Scalar> al_, tl_, sec2l_;  ///< cylindrical: per-column a_l, tan a_l, sec^2 a_l
   std::vector<std::uint8_t> col_ok_;     ///< cylindrical: |a_l| < pi/2
+  std::vector<Scalar> tan_d_;            ///< kTanTable: tan(d / fu) by stored disparity
 };
 
 }  // namespace f6d

@@ -216,6 +216,61 @@ inline std::int16_t median9(std::int16_t p0, std::int16_t p1, std::int16_t p2, s
   p4 = std::max(p6, p4);
   return std::min(p4, p2);
 }
+/// @brief The lower median of the valid ones of 9 values (kInvalidDisparity: missing, the
+/// smallest int16): all 9 sorted (Batcher's odd-even merge network, 28 compare-exchanges,
+/// checked on every 0-1 input), the m missing ones first, so the lower median of the 9 - m
+/// valid ones is at index (8 + m) / 2. Branch-free: the compiler vectorises a loop over it.
+/// Returns kInvalidDisparity when all are missing.
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+inline std::int16_t
+validMedian9(std::int16_t p0, std::int16_t p1, std::int16_t p2, std::int16_t p3, std::int16_t p4,
+             std::int16_t p5, std::int16_t p6, std::int16_t p7, std::int16_t p8) {
+  const auto missing = [](std::int16_t v) { return std::int16_t(v == kInvalidDisparity); };
+  const std::int16_t m =
+      std::int16_t(missing(p0) + missing(p1) + missing(p2) + missing(p3) + missing(p4) +
+                   missing(p5) + missing(p6) + missing(p7) + missing(p8));
+  sortNetworkPair(p0, p1);
+  sortNetworkPair(p2, p3);
+  sortNetworkPair(p4, p5);
+  sortNetworkPair(p6, p7);
+  sortNetworkPair(p0, p2);
+  sortNetworkPair(p1, p3);
+  sortNetworkPair(p4, p6);
+  sortNetworkPair(p5, p7);
+  sortNetworkPair(p1, p2);
+  sortNetworkPair(p5, p6);
+  sortNetworkPair(p0, p4);
+  sortNetworkPair(p1, p5);
+  sortNetworkPair(p2, p6);
+  sortNetworkPair(p3, p7);
+  sortNetworkPair(p2, p4);
+  sortNetworkPair(p3, p5);
+  sortNetworkPair(p1, p2);
+  sortNetworkPair(p3, p4);
+  sortNetworkPair(p5, p6);
+  sortNetworkPair(p0, p8);
+  sortNetworkPair(p4, p8);
+  sortNetworkPair(p2, p4);
+  sortNetworkPair(p3, p5);
+  sortNetworkPair(p6, p8);
+  sortNetworkPair(p1, p2);
+  sortNetworkPair(p3, p4);
+  sortNetworkPair(p5, p6);
+  sortNetworkPair(p7, p8);
+  // Selects as masks (no branches): r = p[(8 + m) / 2].
+  const auto pick = [](std::int16_t r, std::int16_t v, bool take) {
+    const std::int16_t mask = std::int16_t(-std::int16_t(take));
+    return std::int16_t((v & mask) | (r & ~mask));
+  };
+  std::int16_t r = p4;
+  r = pick(r, p5, m >= 2);
+  r = pick(r, p6, m >= 4);
+  r = pick(r, p7, m >= 6);
+  r = pick(r, p8, m >= 8);
+  return r;
+}
 }  // namespace detail
 
 /// @brief 3x3 median of the valid pixels: an invalid pixel stays invalid; a valid pixel gets
@@ -225,41 +280,38 @@ inline void medianFilter3x3(DisparityImage& disp, PostprocessWorkspace& ws) {
   const int w = disp.width(), h = disp.height();
   if (w == 0 || h == 0) return;
   ws.tmp.resize(w, h);
-  for (int y = 0; y < h; ++y) {
-    const std::int16_t* r0 = disp.row(std::max(y - 1, 0));
-    const std::int16_t* r1 = disp.row(y);
-    const std::int16_t* r2 = disp.row(std::min(y + 1, h - 1));
-    std::int16_t* o = ws.tmp.row(y);
-    const bool interior_row = y > 0 && y + 1 < h;
-    // Fast path: all nine valid (kInvalidDisparity is the smallest int16, so the minimum of the
-    // window tells), branch-free median network.
-    for (int x = 0; x < w; ++x) {
-      o[x] = r1[x];
-      if (r1[x] == kInvalidDisparity) continue;
-      if (interior_row && x > 0 && x + 1 < w) {
-        const std::int16_t mn = std::min(
-            {r0[x - 1], r0[x], r0[x + 1], r1[x - 1], r1[x + 1], r2[x - 1], r2[x], r2[x + 1]});
-        if (mn != kInvalidDisparity) {
-          o[x] = detail::median9(r0[x - 1], r0[x], r0[x + 1], r1[x - 1], r1[x], r1[x + 1],
-                                 r2[x - 1], r2[x], r2[x + 1]);
-          continue;
-        }
+  constexpr std::int16_t inv = kInvalidDisparity;
+  // A pixel at the image border: the window's pixels outside the image are missing.
+  auto border = [&](int x, int y) {
+    std::int16_t v[9];
+    int i = 0;
+    for (int dy = -1; dy <= 1; ++dy) {
+      const int yy = y + dy;
+      const bool row_in = yy >= 0 && yy < h;
+      const std::int16_t* r = disp.row(row_in ? yy : y);
+      for (int dx = -1; dx <= 1; ++dx, ++i) {
+        const int xx = x + dx;
+        v[i] = row_in && xx >= 0 && xx < w ? r[xx] : inv;
       }
-      std::int16_t v[9];
-      int n = 0;
-      for (int dy = -1; dy <= 1; ++dy) {
-        const int yy = y + dy;
-        if (yy < 0 || yy >= h) continue;
-        const std::int16_t* r = disp.row(yy);
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int xx = x + dx;
-          if (xx < 0 || xx >= w || r[xx] == kInvalidDisparity) continue;
-          v[n++] = r[xx];
-        }
-      }
-      std::sort(v, v + n);
-      o[x] = v[(n - 1) / 2];
     }
+    return detail::validMedian9(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8]);
+  };
+  for (int y = 0; y < h; ++y) {
+    const std::int16_t* r1 = disp.row(y);
+    std::int16_t* o = ws.tmp.row(y);
+    if (y == 0 || y + 1 == h || w < 3) {
+      for (int x = 0; x < w; ++x) o[x] = r1[x] == inv ? inv : border(x, y);
+      continue;
+    }
+    const std::int16_t* r0 = disp.row(y - 1);
+    const std::int16_t* r2 = disp.row(y + 1);
+    o[0] = r1[0] == inv ? inv : border(0, y);
+    for (int x = 1; x + 1 < w; ++x) {
+      const std::int16_t m = detail::validMedian9(r0[x - 1], r0[x], r0[x + 1], r1[x - 1], r1[x],
+                                                  r1[x + 1], r2[x - 1], r2[x], r2[x + 1]);
+      o[x] = r1[x] == inv ? inv : m;  // (m is inv too when all are missing)
+    }
+    o[w - 1] = r1[w - 1] == inv ? inv : border(w - 1, y);
   }
   disp.view().copyFrom(ws.tmp.view());
 }
