@@ -974,6 +974,95 @@ TEST_CASE("road prior: the road plane fitted per frame, its disparity favoured i
                     Catch::Contains("weight must be in [0, "));
 }
 
+/// RMS (px) over the true road's pixels of the road disparity of `plane` against the true road's.
+template <class Pipe>
+double roadDisparityRms(const Pipe& pipe, const f6d::GroundPlane& plane, double max_range) {
+  f6d::GroundDisparity truth, field;
+  f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), f6d::GroundPlane(),
+                       max_range, truth);
+  f6d::groundDisparity(pipe.geometry(), pipe.T_vehicle_rect(), pipe.size(), plane, max_range,
+                       field);
+  double se = 0;
+  long n = 0;
+  for (int y = 0; y < pipe.size().height; ++y)
+    for (int x = 0; x < pipe.size().width; ++x) {
+      const float d0 = truth.disparity(x, y), d1 = field.disparity(x, y);
+      if (!std::isfinite(d0) || !std::isfinite(d1)) continue;
+      se += double(d1 - d0) * double(d1 - d0);
+      ++n;
+    }
+  REQUIRE(n > 5000);
+  return std::sqrt(se / double(n));
+}
+
+TEST_CASE("road prior in one pass: half-resolution first pass, or the road tracked") {
+  const Fixture& f = fixture();
+  using HalfConfig = CylinderConfig<f6d::presets::HalfResRoadPriorCensusSgm8>;
+  using TrackedConfig = CylinderConfig<f6d::presets::TrackedRoadPriorCensusSgm8>;
+  f6d::RoadParams road;
+  road.prior_weight = 4;
+  road.fit_tolerance = 3.0;
+  const double a = 1.5 * 3.14159265358979323846 / 180.0;
+  road.plane.normal = Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
+  road.plane.offset = 0.10;
+  // Half resolution: this frame's road from the coarse pass, one full pass; the same output
+  // on 1 and 2 threads.
+  auto hp = smallParams<HalfConfig>();
+  hp.matcher.road = road;
+  const int saved = f6d::numThreads();
+  f6d::StereoFrameResult h[2];
+  for (int t : {1, 2}) {
+    f6d::setNumThreads(t);
+    f6d::StereoPipeline<HalfConfig> pipe(f.rig, hp);
+    pipe.process(f.frame.left, f.frame.right, h[t - 1]);
+    REQUIRE(pipe.matcher().roadPlaneFitted());
+    CHECK(pipe.matcher().lastPasses() == 1);
+    const double rms_fit = roadDisparityRms(pipe, pipe.matcher().roadPlane(), road.max_range);
+    const double rms_assumed = roadDisparityRms(pipe, road.plane, road.max_range);
+    INFO("half resolution: road disparity RMS " << rms_fit << " px, assumed " << rms_assumed);
+    CHECK(rms_assumed > 0.5);
+    CHECK(rms_fit < 0.5 * rms_assumed);
+    CHECK(h[t - 1].disparity.countValid() > std::size_t(pipe.size().width) * 50);
+  }
+  f6d::setNumThreads(saved);
+  CHECK(countDiffering(h[0].disparity, h[1].disparity) == 0);
+  // Tracked: two passes on the first frame, then one with the road fitted to the last result;
+  // resetRoad() starts again.
+  auto tp = smallParams<TrackedConfig>();
+  tp.matcher.road = road;
+  f6d::StereoPipeline<TrackedConfig> pipe(f.rig, tp);
+  f6d::StereoFrameResult r;
+  pipe.process(f.frame.left, f.frame.right, r);
+  auto& m = pipe.matcher();
+  CHECK(m.lastPasses() == 2);
+  REQUIRE(m.tracking());
+  const f6d::GroundPlane tracked = m.trackedRoad();
+  CHECK(roadDisparityRms(pipe, tracked, road.max_range) <
+        0.5 * roadDisparityRms(pipe, road.plane, road.max_range));
+  pipe.process(f.frame2.left, f.frame2.right, r);
+  CHECK(m.lastPasses() == 1);
+  CHECK(m.roadPlane().normal == tracked.normal);
+  CHECK(m.roadPlane().offset == tracked.offset);
+  // predictRoad: a point of the plane moved by the vehicle's motion lies on the moved plane.
+  const f6d::GroundPlane before = m.trackedRoad();
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(0.02, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(0.1, -0.05, -1.2);
+  m.predictRoad(T);
+  const f6d::GroundPlane after = m.trackedRoad();
+  for (const Eigen::Vector3d& q : {Eigen::Vector3d(1, 0, 5), Eigen::Vector3d(-2, 0, 20)}) {
+    // The point of `before` below q.
+    const Eigen::Vector3d p =
+        q + (before.offset - before.normal.dot(q)) / before.normal.squaredNorm() * before.normal;
+    CHECK(before.normal.dot(p) == Approx(before.offset).margin(1e-12));
+    CHECK(after.normal.dot(T * p) == Approx(after.offset).margin(1e-9));
+  }
+  m.resetRoad();
+  CHECK(!m.tracking());
+  pipe.process(f.frame.left, f.frame.right, r);
+  CHECK(m.lastPasses() == 2);
+}
+
 TEST_CASE("census lens_step: census rows spaced by the lens's resolution, per column") {
   const Fixture& f = fixture();
   auto p = smallParams<SgmConfig>();

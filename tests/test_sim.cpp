@@ -289,6 +289,34 @@ TEST_CASE("sim scene: rigid motion, yaw rate and ego trajectory at time t") {
   CHECK(custom.pose(2.0).translation().y() == Approx(0.2));
 }
 
+TEST_CASE("sim scene: body pitch of a braking ego vehicle") {
+  f6d::sim::EgoMotion e;
+  e.speed = 9.0;
+  e.acceleration = -4.5;
+  e.accel_start = 1.0;           // stops at t = 3
+  CHECK(e.pitchAt(2.0) == 0.0);  // no pitch unless asked for
+  e.pitch_per_deceleration = 1.0 / 4.5 * 3.14159265358979323846 / 180.0;  // 1 degree at 4.5
+  const double deg = 3.14159265358979323846 / 180.0;
+  CHECK(e.pitchAt(0.5) == 0.0);
+  CHECK(e.pitchAt(1.0) == 0.0);
+  // The damped oscillator overshoots the steady 1 degree, then settles on it before the stop.
+  double peak = 0.0;
+  for (double t = 1.0; t < 3.0; t += 0.01) peak = std::max(peak, e.pitchAt(t));
+  CHECK(peak > 1.1 * deg);
+  CHECK(peak < 1.5 * deg);
+  CHECK(e.pitchAt(2.99) == Approx(1.0 * deg).epsilon(0.05));
+  // After the stop it rebounds (nose up) and returns to 0.
+  double low = 0.0;
+  for (double t = 3.0; t < 5.0; t += 0.01) low = std::min(low, e.pitchAt(t));
+  CHECK(low < -0.1 * deg);
+  CHECK(std::abs(e.pitchAt(8.0)) < 0.01 * deg);
+  // The pose: rotation about the vehicle's x axis, nose down (forward tilts towards -y).
+  const Eigen::Isometry3d T = e.pose(2.0);
+  const Eigen::Vector3d fwd = T.linear() * Eigen::Vector3d::UnitZ();
+  CHECK(fwd.y() == Approx(-std::sin(e.pitchAt(2.0))).margin(1e-12));
+  CHECK(T.translation().z() == Approx(e.distanceAt(2.0)));
+}
+
 TEST_CASE("sim scene: built-in intersection reproduces the paper's geometry") {
   const IntersectionScene is = intersectionScene();
   is.scene.validate();

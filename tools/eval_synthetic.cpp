@@ -14,6 +14,7 @@
 //   f6d-eval-synthetic [--seeds 1,2] [--times 0.4,1.2,2.0] [--scale S] [--json] ...
 //
 // Run with --help for every option. The last line with --json is a JSON summary.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -60,15 +61,18 @@ using SgmConfig = f6d::presets::CylindricalSgm;
 using SgmShearConfig = CylinderConfig<f6d::presets::RoadShearedCensusSgm8>;  // --ground-shear
 using SgmWarpConfig = CylinderConfig<f6d::presets::RoadCensusSgm8>;          // --ground-warp
 using SgmPriorConfig = f6d::presets::CylindricalRoadSgm;                     // --ground-prior
+using SgmTrackedConfig = f6d::presets::CylindricalTrackedRoadSgm;            // --ground-track
+using SgmHalfConfig = f6d::presets::CylindricalHalfResRoadSgm;               // --ground-half
 using AccurateConfig = f6d::presets::CylindricalAccurateSgm;
 using AccurateWarpConfig = CylinderConfig<f6d::RoadAligned<f6d::presets::AccurateSgm16>>;
 using ZssdConfig = f6d::presets::CylindricalZssd;
 template <class Config>
 using Pipeline = f6d::StereoPipeline<Config>;
 /// The SGM pipeline the options choose (the road options are matcher types).
-using SgmPipeline = std::variant<std::monostate, Pipeline<SgmConfig>, Pipeline<SgmShearConfig>,
-                                 Pipeline<SgmWarpConfig>, Pipeline<SgmPriorConfig>,
-                                 Pipeline<AccurateConfig>, Pipeline<AccurateWarpConfig>>;
+using SgmPipeline =
+    std::variant<std::monostate, Pipeline<SgmConfig>, Pipeline<SgmShearConfig>,
+                 Pipeline<SgmWarpConfig>, Pipeline<SgmPriorConfig>, Pipeline<SgmTrackedConfig>,
+                 Pipeline<SgmHalfConfig>, Pipeline<AccurateConfig>, Pipeline<AccurateWarpConfig>>;
 
 const char* kUsage = R"(usage: f6d-eval-synthetic [options]
 Stereo pipeline on the rendered fisheye intersection, scored against exact ground truth.
@@ -102,6 +106,15 @@ Stereo pipeline on the rendered fisheye intersection, scored against exact groun
   --ground-prior L    with --ground-warp and census SGM: two passes per frame, the road plane
                       fitted to the first, its disparity favoured by up to L in the second
                       (RoadAligned with a DisparityPriorCost)
+  --ground-track      with --ground-prior: one pass per frame, the road fitted to the previous
+                      frame's result favoured (RoadPriorTracked; the first frame of each seed
+                      takes two passes)
+  --ground-half       with --ground-prior: this frame's road fitted to a half-resolution first
+                      pass, then one full pass (RoadPriorHalfResolution)
+  --ego-pitch DEG     the ego vehicle pitches (nose down) by about DEG degrees while braking
+                      and rebounds at the stop (EgoMotion::pitch_per_deceleration)
+  --cloud-filled      triangulate the filled disparities too (--sgm-fill; default: left out
+                      of the cloud and the range image, which the cloud figures score)
   --ground-fit-tolerance T  px from the assumed road that --ground-prior's fit considers
                       (default 8 times --scale)
   --census-lens-step S  census rows spaced by S lens pixels, per column (census SGM;
@@ -165,6 +178,8 @@ struct Options {
   int fill_mismatch = -1;  // -1: the parameter set's own, 0 median, 1 similar intensity
   int fill_tolerance = 8;
   double ground_pitch_deg = 0, ground_height = 0;  // error of the assumed road plane
+  bool ground_track = false, ground_half = false, cloud_filled = false;
+  double ego_pitch_deg = 0.0;
 };
 
 Options parse(int argc, char** argv) {
@@ -252,6 +267,15 @@ Options parse(int argc, char** argv) {
       o.ground_prior = int(v);
     } else if (a == "--census-lens-step") {
       o.lens_step = kCli.toDouble(a, value());
+    } else if (a == "--ground-track") {
+      o.ground_track = true;
+    } else if (a == "--ground-half") {
+      o.ground_half = true;
+    } else if (a == "--cloud-filled") {
+      o.cloud_filled = true;
+    } else if (a == "--ego-pitch") {
+      o.ego_pitch_deg = kCli.toDouble(a, value());
+      if (!(std::abs(o.ego_pitch_deg) <= 5.0)) kCli.usageError("--ego-pitch: at most 5 degrees");
     } else if (a == "--ground-warp-margin") {
       o.ground_warp_margin = int(kCli.toDouble(a, value()));
     } else if (a == "--dump") {
@@ -326,27 +350,60 @@ std::string bandsJson(const std::vector<f6d::BandScores>& s) {
 struct Timing {
   double remap = 0, match = 0, mask = 0, tri = 0, total = 0;
   int n = 0;
-  void add(const f6d::StereoTimings& t) {
+  std::vector<double> totals;  // per frame
+  long passes = 0;             // matching passes (two for a road prior's fitting frame)
+  void add(const f6d::StereoTimings& t, int frame_passes = 1) {
     remap += t.remap_ms;
     match += t.match_ms;
     mask += t.mask_ms;
     tri += t.triangulate_ms;
     total += t.total_ms;
+    totals.push_back(t.total_ms);
+    passes += frame_passes;
     ++n;
+  }
+  /// The first frame's total and the median of the others (warm).
+  double cold() const { return totals.empty() ? 0.0 : totals.front(); }
+  double warm() const {
+    if (totals.size() < 2) return cold();
+    std::vector<double> v(totals.begin() + 1, totals.end());
+    std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
+    return v[v.size() / 2];
   }
   std::string str() const {
     char buf[200];
     const double k = n ? 1.0 / n : 0.0;
     std::snprintf(buf, sizeof buf,
-                  "remap %.1f ms, match %.1f ms, mask %.1f ms, triangulate %.1f ms, total %.1f ms",
-                  remap * k, match * k, mask * k, tri * k, total * k);
+                  "remap %.1f ms, match %.1f ms, mask %.1f ms, triangulate %.1f ms, total %.1f ms; "
+                  "first frame %.1f ms, median of the others %.1f ms; %.2f passes per frame",
+                  remap * k, match * k, mask * k, tri * k, total * k, cold(), warm(),
+                  double(passes) * k);
     return buf;
   }
   std::string json() const {
     const double k = n ? 1.0 / n : 0.0;
     return "{\"remap_ms\":" + num(remap * k) + ",\"match_ms\":" + num(match * k) +
            ",\"mask_ms\":" + num(mask * k) + ",\"triangulate_ms\":" + num(tri * k) +
-           ",\"total_ms\":" + num(total * k) + "}";
+           ",\"total_ms\":" + num(total * k) + ",\"cold_ms\":" + num(cold()) +
+           ",\"warm_ms\":" + num(warm()) + ",\"passes_per_frame\":" + num(double(passes) * k) + "}";
+  }
+};
+
+/// The cloud against the true range: of the scored pixels (visible in the right image, inside
+/// the left lens mask, selected) those triangulated (density) and, of those, the ones more
+/// than 10 % off in range (gross).
+struct CloudStats {
+  long scored = 0, points = 0, gross = 0;
+  double density() const { return scored ? double(points) / double(scored) : 0.0; }
+  double grossRate() const { return points ? double(gross) / double(points) : 0.0; }
+  std::string str() const {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "density %.2f %%, points > 10 %% off in range %.2f %%",
+                  100 * density(), 100 * grossRate());
+    return buf;
+  }
+  std::string json() const {
+    return "{\"density\":" + num(density()) + ",\"gross10\":" + num(grossRate()) + "}";
   }
 };
 
@@ -356,6 +413,7 @@ typename f6d::StereoPipeline<Config>::Params pipelineParams(const Options& o,
   typename f6d::StereoPipeline<Config>::Params p;
   p.rectification = ro;
   p.range.min_distance = o.min_distance;
+  p.triangulation.include_filled = o.cloud_filled;
   return p;
 }
 
@@ -400,6 +458,12 @@ void writeErrorPicture(const std::string& path, f6d::ImageView<const std::uint8_
 int main(int argc, char** argv) {
   const Options o = parse(argc, argv);
   try {
+    if ((o.ground_track || o.ground_half) && o.ground_prior == 0)
+      kCli.usageError(
+          "--ground-track and --ground-half: need --ground-prior (the road they fit "
+          "is favoured)");
+    if (o.ground_track && o.ground_half)
+      kCli.usageError("--ground-track and --ground-half: one or the other");
     if (o.ground_prior > 0 && !o.ground_warp)
       kCli.usageError("--ground-prior: needs --ground-warp");
     if ((o.ground_prior > 0 || o.lens_step > 0.0) && (!o.sgm || o.accurate))
@@ -470,6 +534,18 @@ int main(int argc, char** argv) {
         m.cost = f6d::stereo::ShearedCensusCost(census.cost.params());
         m.road = road_params;
         sgm.emplace<Pipeline<SgmShearConfig>>(build(SgmShearConfig(), m));
+      } else if (o.ground_prior > 0 && o.ground_half) {
+        f6d::DenseStereoTraits<SgmHalfConfig::DenseStereo>::Params m;
+        m.sgm = census.sgm;
+        m.cost = f6d::stereo::DisparityPriorCost<f6d::stereo::CensusCost>(census.cost);
+        m.road = road_params;
+        sgm.emplace<Pipeline<SgmHalfConfig>>(build(SgmHalfConfig(), m));
+      } else if (o.ground_prior > 0 && o.ground_track) {
+        f6d::DenseStereoTraits<SgmTrackedConfig::DenseStereo>::Params m;
+        m.sgm = census.sgm;
+        m.cost = f6d::stereo::DisparityPriorCost<f6d::stereo::CensusCost>(census.cost);
+        m.road = road_params;
+        sgm.emplace<Pipeline<SgmTrackedConfig>>(build(SgmTrackedConfig(), m));
       } else if (o.ground_prior > 0) {
         f6d::DenseStereoTraits<SgmPriorConfig::DenseStereo>::Params m;
         m.sgm = census.sgm;
@@ -525,6 +601,7 @@ int main(int argc, char** argv) {
                   rect.validMask(f6d::StereoSide::kRight), true, eo);
     Eval eval_zssd = eval_sgm;
     Timing t_sgm, t_zssd;
+    CloudStats cloud_sgm, cloud_zssd;
     f6d::StereoFrameResult res;
     f6d::Image<std::uint8_t> select(rect.size());
     withSgm([&](auto& pipe) { pipe.prepareResult(res); });
@@ -534,6 +611,14 @@ int main(int argc, char** argv) {
       const auto seed = static_cast<std::uint32_t>(seed_d);
       f6d::sim::IntersectionOptions io;
       io.seed = seed;
+      if (o.ego_pitch_deg != 0.0)
+        io.ego_pitch_per_deceleration =
+            o.ego_pitch_deg * 3.14159265358979323846 / 180.0 / io.ego_deceleration;
+      // A new sequence: a tracked road starts again (two passes on its first frame).
+      withSgm([](auto& pipe) {
+        using M = std::decay_t<decltype(pipe.matcher())>;
+        if constexpr (std::is_same_v<M, SgmTrackedConfig::DenseStereo>) pipe.matcher().resetRoad();
+      });
       const f6d::sim::IntersectionScene scene = f6d::sim::intersectionScene(io);
       f6d::sim::RenderOptions rop;
       rop.supersampling = o.supersampling;
@@ -575,7 +660,28 @@ int main(int argc, char** argv) {
           } else {
             pipeline.process(frame.left, frame.right, res);
           }
-          tm.add(res.timings);
+          int passes = 1;
+          using M = std::decay_t<decltype(pipeline.matcher())>;
+          if constexpr (std::is_same_v<M, SgmTrackedConfig::DenseStereo> ||
+                        std::is_same_v<M, SgmPriorConfig::DenseStereo> ||
+                        std::is_same_v<M, SgmHalfConfig::DenseStereo>)
+            passes = pipeline.matcher().lastPasses();
+          tm.add(res.timings, passes);
+          // The cloud (the range image: the triangulated pixels) against the true range.
+          CloudStats& cs = std::strcmp(name, "sgm") == 0 ? cloud_sgm : cloud_zssd;
+          for (int y = 0; y < res.range.height(); ++y)
+            for (int x = 0; x < res.range.width(); ++x) {
+              const float r_gt = gt.range()(x, y);
+              if (gt.status()(x, y) != f6d::sim::kGtVisible || !std::isfinite(r_gt) ||
+                  rect.validMask(f6d::StereoSide::kLeft)(x, y) == 0 ||
+                  (o.surface != Surface::kAll && select(x, y) == 0))
+                continue;
+              ++cs.scored;
+              const float r = res.range(x, y);
+              if (!std::isfinite(r)) continue;
+              ++cs.points;
+              cs.gross += std::abs(r - r_gt) > 0.1f * r_gt;
+            }
           if (!o.dump.empty() && std::strcmp(name, o.sgm ? "sgm" : "zssd") == 0) {
             // The rectified pair and the scored ground truth (16-bit PNG, disparity * 16, 0: not
             // scored), for f6d-stereo and f6d-eval-stereo --gt ... --gt-scale 16.
@@ -645,14 +751,16 @@ int main(int argc, char** argv) {
     if (have_sgm) {
       printBands("sgm", eval_sgm.scores());
       std::printf("      timings (mean per frame): %s\n", t_sgm.str().c_str());
+      std::printf("      cloud: %s\n", cloud_sgm.str().c_str());
       json += ",\"sgm\":{\"bands\":" + bandsJson(eval_sgm.scores()) +
-              ",\"timings\":" + t_sgm.json() + "}";
+              ",\"timings\":" + t_sgm.json() + ",\"cloud\":" + cloud_sgm.json() + "}";
     }
     if (zssd) {
       printBands("zssd", eval_zssd.scores());
       std::printf("      timings (mean per frame): %s\n", t_zssd.str().c_str());
+      std::printf("      cloud: %s\n", cloud_zssd.str().c_str());
       json += ",\"zssd\":{\"bands\":" + bandsJson(eval_zssd.scores()) +
-              ",\"timings\":" + t_zssd.json() + "}";
+              ",\"timings\":" + t_zssd.json() + ",\"cloud\":" + cloud_zssd.json() + "}";
     }
     json += "}";
     if (o.json) std::printf("%s\n", json.c_str());

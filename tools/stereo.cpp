@@ -90,6 +90,8 @@ PREFIX_000i.*, and the stage times of the first frame (cold) and the median of t
   --ground-prior L         with --ground-warp: each frame matched twice, the road plane fitted
                            to the first pass and its disparity favoured by up to L in the
                            second (RoadAligned with a DisparityPriorCost; census costs)
+  --ground-half            with --ground-prior: the road of each frame fitted to a first pass
+                           at half resolution, then one full pass (RoadPriorHalfResolution)
   --census-lens-step S     census window rows spaced by S lens pixels, per column
                            (CensusParams::lens_step; census costs)
   --ply-frame F            rectified (default: x right, y down, z forward) or vehicle (the
@@ -168,6 +170,7 @@ struct Options {
   double hfov = 150.0, vfov = 25.0, min_distance = 2.5;
   bool ground_warp = false;
   int ground_prior = 0;
+  bool ground_half = false;
   double lens_step = 0.0;
   // Point cloud.
   std::string ply;
@@ -380,6 +383,8 @@ Options parse(int argc, char** argv) {
       if (v.empty() || *end != '\0' || l < 1 || l > 255)
         kCli.usageError("--ground-prior: expected an integer in [1, 255], got '" + v + "'");
       o.ground_prior = int(l);
+    } else if (a == "--ground-half") {
+      o.ground_half = true;
     } else if (a == "--census-lens-step") {
       const std::string v = value();
       char* end = nullptr;
@@ -443,14 +448,16 @@ Options parse(int argc, char** argv) {
     if (o.ground_warp && o.matcher == "zssd") kCli.usageError("--ground-warp: needs --matcher sgm");
     if (o.ground_prior > 0 && !o.ground_warp)
       kCli.usageError("--ground-prior: needs --ground-warp");
+    if (o.ground_half && o.ground_prior == 0)
+      kCli.usageError("--ground-half: needs --ground-prior");
     if ((o.ground_prior > 0 || o.lens_step > 0.0) &&
         (o.matcher == "zssd" || o.cost.rfind("census+gradient", 0) == 0))
       kCli.usageError(
           "--ground-prior and --census-lens-step: need --matcher sgm with --cost census, "
           "census-cs or census-mean");
   } else {
-    if (o.ground_prior > 0 || o.lens_step > 0.0)
-      kCli.usageError("--ground-prior and --census-lens-step need a rig");
+    if (o.ground_prior > 0 || o.lens_step > 0.0 || o.ground_half)
+      kCli.usageError("--ground-prior, --ground-half and --census-lens-step need a rig");
     if (o.ground_warp)
       kCli.usageError(
           "--ground-warp needs a rig (the road plane is the rig's vehicle frame y = 0)");
@@ -660,8 +667,8 @@ const SgmTimings* sgmTimings(const M& m) {
   else
     return nullptr;
 }
-template <class M>
-const SgmTimings* sgmTimings(const RoadAligned<M>& m) {
+template <class M, class P>
+const SgmTimings* sgmTimings(const RoadAligned<M, P>& m) {
   return sgmTimings(m.matcher());
 }
 template <>
@@ -748,12 +755,19 @@ void runVirtual(const Options& o, const StereoRig<Cam>& rig, const Frames& frame
       using Matcher = SemiGlobalMatcher<Cost, kPaths>;
       if constexpr (std::is_same_v<Cost, CensusCost>) {  // parse() allows the prior for census
         if (o.ground_prior > 0) {
-          using Road = RoadAligned<SemiGlobalMatcher<DisparityPriorCost<Cost>, kPaths>>;
-          typename DenseStereoTraits<Road>::Params mp;
-          mp.sgm = o.sgm;
-          mp.cost = DisparityPriorCost<Cost>(cost);
-          mp.road.prior_weight = o.ground_prior;
-          runPipeline<ToolConfig<Cam, Virt, Road>>(o, rig, frames, mp, emit);
+          auto withPrior = [&](auto prior) {
+            using Road =
+                RoadAligned<SemiGlobalMatcher<DisparityPriorCost<Cost>, kPaths>, decltype(prior)>;
+            typename DenseStereoTraits<Road>::Params mp;
+            mp.sgm = o.sgm;
+            mp.cost = DisparityPriorCost<Cost>(cost);
+            mp.road.prior_weight = o.ground_prior;
+            runPipeline<ToolConfig<Cam, Virt, Road>>(o, rig, frames, mp, emit);
+          };
+          if (o.ground_half)
+            withPrior(RoadPriorHalfResolution());
+          else
+            withPrior(RoadPriorTwoPass());
           return;
         }
       }

@@ -144,6 +144,22 @@ demo)
   [ -s prior.pfm ] || fail "prior.pfm not written"
   if cmp -s prior.pfm warp.pfm; then fail "--ground-prior changed nothing"; fi
   echo "ok: --ground-prior, --census-lens-step"
+  # The road of each frame from a half-resolution first pass, and two frames in a row (cold and
+  # warm times, one output set per frame).
+  "$S" demo/left.png demo/right.png demo/left.png demo/right.png --rig demo/rig.yaml -o half \
+    --size 814x200 --ground-warp --ground-prior 4 --census-lens-step 0.65 --ground-half \
+    --no-ply >half.txt || fail "f6d-stereo --ground-half"
+  for f in half_0000.pfm half_0001.pfm half_0000_confidence.pfm; do
+    [ -s "$f" ] || fail "$f not written"
+  done
+  cmp half_0000.pfm half_0001.pfm || fail "the same pair twice gave two disparities"
+  if cmp -s half_0000.pfm prior.pfm; then fail "--ground-half changed nothing"; fi
+  grep -q "cold (first frame)" half.txt && grep -q "warm (median of the other 1)" half.txt ||
+    fail "no cold / warm times: $(tail -n 2 half.txt)"
+  expect 2 "ground-half: needs --ground-prior" "$S" a.png b.png --rig a.yaml --ground-warp \
+    --ground-half
+  expect 2 "has no partner" "$S" a.png b.png c.png
+  echo "ok: --ground-half, two frames"
   ;;
 ros)
   [ -f "$ros/left.yaml" ] || { echo "skipped: $ros missing"; exit 77; }

@@ -39,6 +39,14 @@ using RoadCensusSgm8 = RoadAligned<CensusSgm8>;
 /// The same with the road plane fitted per frame and its disparity favoured in a second pass.
 using RoadPriorCensusSgm8 =
     RoadAligned<stereo::SemiGlobalMatcher<stereo::DisparityPriorCost<stereo::CensusCost>, 8>>;
+/// The same with the road tracked from frame to frame: one pass per frame (RoadPriorTracked).
+using TrackedRoadPriorCensusSgm8 =
+    RoadAligned<stereo::SemiGlobalMatcher<stereo::DisparityPriorCost<stereo::CensusCost>, 8>,
+                RoadPriorTracked>;
+/// The same with this frame's road from a half-resolution first pass (RoadPriorHalfResolution).
+using HalfResRoadPriorCensusSgm8 =
+    RoadAligned<stereo::SemiGlobalMatcher<stereo::DisparityPriorCost<stereo::CensusCost>, 8>,
+                RoadPriorHalfResolution>;
 /// SGM with census windows sheared by the road's disparity gradient (RoadAligned shears
 /// instead of warping when its cost is a ShearedCensusCost).
 using RoadShearedCensusSgm8 = RoadAligned<stereo::SemiGlobalMatcher<stereo::ShearedCensusCost, 8>>;
@@ -96,6 +104,20 @@ struct CylindricalRoadSgm {
   using Virtual = Cylindrical<double>;
   using DenseStereo = RoadPriorCensusSgm8;
 };
+/// CylindricalRoadSgm with one pass per frame: the road fitted to the previous frame's result
+/// is favoured (f6d-stereo --ground-track; parameters: rectifiedFisheyeRoadSgm()).
+struct CylindricalTrackedRoadSgm {
+  using Camera = Equidistant<double>;
+  using Virtual = Cylindrical<double>;
+  using DenseStereo = TrackedRoadPriorCensusSgm8;
+};
+/// CylindricalRoadSgm with the road of each frame fitted to a half-resolution first pass, then
+/// one full pass (f6d-demo's road pipeline in real time; parameters: rectifiedFisheyeRoadSgm()).
+struct CylindricalHalfResRoadSgm {
+  using Camera = Equidistant<double>;
+  using Virtual = Cylindrical<double>;
+  using DenseStereo = HalfResRoadPriorCensusSgm8;
+};
 /// Equidistant fisheye -> cylinder -> hierarchical ZSSD (the paper's local method, 5.1).
 struct CylindricalZssd {
   using Camera = Equidistant<double>;
@@ -125,10 +147,12 @@ inline DenseStereoTraits<CensusSgm8>::Params rectifiedFisheyeSgm() {
 
 /// rectifiedFisheyeSgm() relative to the road: census rows at the lens's resolution
 /// (CensusParams::lens_step 0.65), road prior weight 4, fit tolerance 8 px (for the full
-/// 1628 x 400 cylinder; scale it with the image width).
-inline DenseStereoTraits<RoadPriorCensusSgm8>::Params rectifiedFisheyeRoadSgm() {
+/// 1628 x 400 cylinder; scale it with the image width). Road: RoadPriorCensusSgm8,
+/// TrackedRoadPriorCensusSgm8 or HalfResRoadPriorCensusSgm8.
+template <class Road = RoadPriorCensusSgm8>
+typename DenseStereoTraits<Road>::Params rectifiedFisheyeRoadSgm() {
   const auto plain = rectifiedFisheyeSgm();
-  DenseStereoTraits<RoadPriorCensusSgm8>::Params p;
+  typename DenseStereoTraits<Road>::Params p;
   p.sgm = plain.sgm;
   stereo::CensusParams c = plain.cost.params();
   c.lens_step = 0.65;

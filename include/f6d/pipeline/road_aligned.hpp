@@ -43,7 +43,11 @@
 /// degrees or 0.5 m). Pass 2 matches relative to that plane (its rounded disparity as the
 /// shift) with the cost of its residual disparity lowered by up to RoadParams::prior_weight
 /// (DisparityPriorCost::setFavouredDisparity): where the image does not tell, the road wins.
-/// About twice the matching time.
+/// About twice the matching time. With RoadPriorTracked (the second template argument) one
+/// pass per frame: the plane fitted to the previous frame's result (moved by predictRoad() when
+/// the vehicle's motion is known) is the one favoured; the first frame (and the one after a
+/// failed fit or resetRoad()) takes the two passes. With RoadPriorHalfResolution pass 1 runs at
+/// half resolution (pyrDown of both images, half the disparities), then one full pass.
 ///
 /// Rules between the choices are compile-time: the matcher must search a per-column range and
 /// expose its cost (SemiGlobalMatcher); a prior needs a cost that shifts its descriptors and no
@@ -71,6 +75,7 @@
 #include "f6d/core/error.hpp"
 #include "f6d/core/parallel.hpp"
 #include "f6d/image/image.hpp"
+#include "f6d/image/pyramid.hpp"
 #include "f6d/pipeline/dense_stereo.hpp"
 #include "f6d/pipeline/ground_plane.hpp"
 #include "f6d/stereo/cost/concept.hpp"
@@ -147,6 +152,19 @@ class RoadGeometryOf final : public RoadGeometry {
 
 }  // namespace detail
 
+/// RoadAligned's second argument, with a DisparityPriorCost: the road it favours is fitted to
+/// this frame by a first pass, every frame matched twice (the default).
+struct RoadPriorTwoPass {};
+/// ... or fitted to the previous frame's result, one pass per frame: the plane is tracked
+/// (moved by RoadAligned::predictRoad when the vehicle's motion is known). The first frame,
+/// the frame after resetRoad() and the frame after a failed fit are matched twice, as
+/// RoadPriorTwoPass does.
+struct RoadPriorTracked {};
+/// ... or fitted to this frame by a first pass at half resolution (pyrDown of the left image
+/// and of the right image warped by the assumed road, half the disparities: about an eighth of
+/// the full pass), then one full pass: a frame's own road at little more than one pass.
+struct RoadPriorHalfResolution {};
+
 /// True when M can be wrapped by RoadAligned: it searches the per-column range it is given and
 /// exposes its cost (SemiGlobalMatcher).
 template <class M>
@@ -156,7 +174,8 @@ inline constexpr bool kRoadAlignable =
 /// @brief A matcher that matches relative to the road (see the file comment).
 /// @tparam Matcher a dense matcher with a DenseStereoTraits specialisation that searches the
 ///   per-column range and has cost() (f6d::stereo::SemiGlobalMatcher<Cost, Paths>)
-template <class Matcher>
+/// @tparam Prior RoadPriorTwoPass or RoadPriorTracked (with a DisparityPriorCost)
+template <class Matcher, class Prior = RoadPriorTwoPass>
 class RoadAligned {
   static_assert(kRoadAlignable<Matcher>,
                 "RoadAligned<M>: M must search the per-column range it is given and expose its "
@@ -179,6 +198,18 @@ class RoadAligned {
   static_assert(!kPrior || kShiftInCost,
                 "RoadAligned: the road prior (DisparityPriorCost<Base>) needs a Base that shifts "
                 "its right descriptors (setRightColumnShift: CensusCost, CensusGradientCost)");
+  static_assert(std::is_same_v<Prior, RoadPriorTwoPass> ||
+                    std::is_same_v<Prior, RoadPriorTracked> ||
+                    std::is_same_v<Prior, RoadPriorHalfResolution>,
+                "RoadAligned<M, Prior>: Prior is RoadPriorTwoPass, RoadPriorTracked or "
+                "RoadPriorHalfResolution");
+  /// One pass per frame with the road tracked from the previous frame.
+  static constexpr bool kTracked = std::is_same_v<Prior, RoadPriorTracked>;
+  /// This frame's road from a half-resolution first pass.
+  static constexpr bool kCoarse = std::is_same_v<Prior, RoadPriorHalfResolution>;
+  static_assert(!(kTracked || kCoarse) || kPrior,
+                "RoadAligned<M, RoadPriorTracked / RoadPriorHalfResolution>: the road is only "
+                "favoured with a prior (M's cost a DisparityPriorCost<Base>)");
 
   /// The inner matcher's parameters (for SGM: sgm, cost) and the road's.
   struct Params : Inner::Params {
@@ -188,6 +219,7 @@ class RoadAligned {
   /// Throws InvalidArgument for bad parameters.
   explicit RoadAligned(const Params& p = {}) : matcher_(Inner::make(p)), road_(p.road) {
     road_.validate();
+    if constexpr (kCoarse) coarse_.reset(new Matcher(Inner::make(p)));
   }
 
   /// @brief Once per rig: the road's disparity field (and integer warp), the residual range,
@@ -231,6 +263,7 @@ class RoadAligned {
         cost().setFavouredDisparity({}, 0);
       }
     }
+    if constexpr (kCoarse) prepareCoarse(pair);
     Inner::prepare(matcher_, pair, search_);
   }
 
@@ -249,16 +282,51 @@ class RoadAligned {
     } else {
       if constexpr (kShiftInCost) {
         if constexpr (kPrior) {
-          // Pass 1: no prior, the right image warped by the assumed road; its road plane.
-          setWarp(ground_.disparity.view());
-          cost().setFavouredDisparity({}, 0);
-          cost().setRightColumnShift({});
-          warpRight(right);
-          Inner::compute(matcher_, left, warped_right_.view(), search_, pass1_);
-          unwarpDisparity(pass1_);
-          fitRoad(pass1_);
+          passes_ = 1;
+          if constexpr (kCoarse) {
+            matchCoarse(left, right);
+          } else if (kTracked && tracking_) {
+            // The road tracked from the previous frame (predictRoad moved it).
+            road_plane_ = tracked_plane_;
+            road_fitted_ = true;
+            road_geometry_->field(road_plane_, road_.max_range, frame_ground_);
+          } else {
+            // Pass 1: no prior, the right image warped by the assumed road; its road plane.
+            setWarp(ground_.disparity.view());
+            cost().setFavouredDisparity({}, 0);
+            cost().setRightColumnShift({});
+            warpRight(right);
+            Inner::compute(matcher_, left, warped_right_.view(), search_, pass1_);
+            unwarpDisparity(pass1_);
+            fitRoad(pass1_);
+            passes_ = 2;
+          }
           setWarp(frame_ground_.disparity.view(), &prior_centre_);
           cost().setFavouredDisparity(prior_centre_.view(), road_.prior_weight);
+        }
+        if constexpr (kTracked) {
+          if (passes_ == 1) {
+            // One pass on the right image warped by the tracked road, so that the windows
+            // follow the road's slant and the fit of this result for the next frame is not
+            // pulled low (as pass 1 of the two-pass prior).
+            cost().setRightColumnShift({});
+            warpRight(right);
+            Inner::compute(matcher_, left, warped_right_.view(), search_, out);
+          } else {
+            cost().setRightColumnShift(warp_.view());
+            Inner::compute(matcher_, left, right, search_, out);
+          }
+          unwarpDisparity(out);
+          // The road for the next frame: the fit of this frame's warped match (pass 1, or the
+          // one pass).
+          if (passes_ == 2) {
+            tracking_ = road_fitted_;
+            tracked_plane_ = road_plane_;
+          } else {
+            tracking_ = road_geometry_->fit(out, road_.plane, road_.fit_tolerance, fit_,
+                                            tracked_plane_, &ground_.disparity);
+          }
+          return;
         }
         cost().setRightColumnShift(warp_.view());
         Inner::compute(matcher_, left, right, search_, out);
@@ -288,11 +356,82 @@ class RoadAligned {
   /// in the vehicle frame, and whether it was fitted (false: the assumed plane was kept).
   const GroundPlane& roadPlane() const noexcept { return kPrior ? road_plane_ : road_.plane; }
   bool roadPlaneFitted() const noexcept { return road_fitted_; }
-  /// The inner matcher's working memory.
-  std::size_t workspaceBytes() const { return Inner::workspaceBytes(matcher_); }
+  /// Matching passes of the last frame (2 for a prior's first pass, else 1).
+  int lastPasses() const noexcept { return passes_; }
+  /// RoadPriorTracked: whether the next frame has a tracked road (one pass), and that road.
+  bool tracking() const noexcept { return tracking_; }
+  const GroundPlane& trackedRoad() const noexcept { return tracked_plane_; }
+  /// RoadPriorTracked: the vehicle moves by T_next_current (a point p of this frame's vehicle
+  /// frame is T p in the next frame's) before the next frame: the tracked road moves with it.
+  void predictRoad(const Eigen::Isometry3d& T_next_current) {
+    static_assert(kTracked, "RoadAligned::predictRoad: only with RoadPriorTracked");
+    const Eigen::Vector3d n = T_next_current.linear() * tracked_plane_.normal;
+    tracked_plane_.offset += n.dot(T_next_current.translation());
+    tracked_plane_.normal = n;
+  }
+  /// RoadPriorTracked: forget the tracked road (a new sequence): the next frame is matched twice.
+  void resetRoad() noexcept { tracking_ = false; }
+  /// The inner matchers' working memory.
+  std::size_t workspaceBytes() const {
+    return Inner::workspaceBytes(matcher_) + (coarse_ ? Inner::workspaceBytes(*coarse_) : 0);
+  }
 
  private:
   Cost& cost() noexcept { return matcher_.cost(); }
+
+  /// RoadPriorHalfResolution: the half-size pair (pyrDownSize), its range (the residual's,
+  /// halved: floor of dmin, ceil of dmax over the two columns) and the lens's resolution (a
+  /// half-resolution row spans two).
+  template <class Geometry>
+  void prepareCoarse(const RectifiedPairInfo<Geometry>& pair) {
+    const Size hs = pyrDownSize(size_);
+    RectifiedPairInfo<Geometry> half = pair;
+    half.size = hs;
+    half.left_mask = {};
+    const auto floorHalf = [](int v) { return v >= 0 ? v / 2 : -((-v + 1) / 2); };
+    std::vector<int> lo(static_cast<std::size_t>(hs.width)), hi(lo.size());
+    for (int xh = 0; xh < hs.width; ++xh) {
+      const int x0 = 2 * xh, x1 = std::min(2 * xh + 1, size_.width - 1);
+      lo[std::size_t(xh)] = floorHalf(std::min(search_.dmin(x0), search_.dmin(x1)));
+      hi[std::size_t(xh)] = floorHalf(std::max(search_.dmax(x0), search_.dmax(x1)) + 1);
+      hi[std::size_t(xh)] = std::max(hi[std::size_t(xh)], lo[std::size_t(xh)] + 1);
+    }
+    coarse_range_ = stereo::DisparityRange::perColumn(std::move(lo), std::move(hi));
+    for (int side = 0; side < 2; ++side) {
+      std::vector<double>& v = half.lens_per_row[side];
+      v.assign(std::size_t(hs.width), 0.0);
+      for (int xh = 0; xh < hs.width; ++xh)
+        v[std::size_t(xh)] = 2.0 * pair.lens_per_row[side][std::size_t(2 * xh)];
+    }
+    left_half_.resize(hs);
+    right_half_.resize(hs);
+    left_half_.fill(0);
+    right_half_.fill(0);
+    Inner::prepare(*coarse_, half, coarse_range_);
+  }
+
+  /// RoadPriorHalfResolution: pass 1 at half resolution on the right image warped by the
+  /// assumed road, its residual doubled onto the full grid (nearest), unwarped and fitted.
+  void matchCoarse(ImageView<const std::uint8_t> left, ImageView<const std::uint8_t> right) {
+    setWarp(ground_.disparity.view());
+    warpRight(right);
+    pyrDown(left, left_half_.view());
+    pyrDown(ImageView<const std::uint8_t>(warped_right_.view()), right_half_.view());
+    coarse_->cost().setFavouredDisparity({}, 0);
+    coarse_->cost().setRightColumnShift({});
+    Inner::compute(*coarse_, left_half_.view(), right_half_.view(), coarse_range_, coarse_d_);
+    const int W = size_.width, H = size_.height;
+    for (int y = 0; y < H; ++y) {
+      const std::int16_t* c = coarse_d_.row(y / 2);
+      std::int16_t* d = pass1_.row(y);
+      for (int x = 0; x < W; ++x) {
+        const std::int16_t v = c[x / 2];
+        d[x] = v == stereo::kInvalidDisparity ? v : std::int16_t(2 * int(v));
+      }
+    }
+    unwarpDisparity(pass1_);
+    fitRoad(pass1_);
+  }
 
   /// warp_ = round(g) where g is finite, else 0; with `residual`, also the road's disparity
   /// relative to the warp, g - warp_, where the warp is positive (NaN elsewhere: no prior).
@@ -369,15 +508,23 @@ class RoadAligned {
   GroundDisparity frame_ground_;
   GroundPlane road_plane_;
   bool road_fitted_ = false;
+  int passes_ = 1;
+  GroundPlane tracked_plane_;  // RoadPriorTracked: fitted to the last result
+  bool tracking_ = false;
+  // RoadPriorHalfResolution: the half-resolution matcher, pair, range and disparity.
+  std::unique_ptr<Matcher> coarse_;
+  Image<std::uint8_t> left_half_, right_half_;
+  stereo::DisparityRange coarse_range_;
+  stereo::DisparityImage coarse_d_;
   Image<float> prior_centre_;
   GroundFitWorkspace fit_;
 };
 
 /// @brief The pipeline's adapter of RoadAligned<M> (dense_stereo.hpp): its name is the inner
 /// matcher's; compute() searches the range of prepare() (the residual's), not the one given.
-template <class M>
-struct DenseStereoTraits<RoadAligned<M>> {
-  using Matcher = RoadAligned<M>;
+template <class M, class Prior>
+struct DenseStereoTraits<RoadAligned<M, Prior>> {
+  using Matcher = RoadAligned<M, Prior>;
   using Params = typename Matcher::Params;
   static constexpr const char* kName = DenseStereoTraits<M>::kName;
   static constexpr bool kSearchesRange = true;

@@ -102,11 +102,32 @@ struct RigidMotion {
 /// T_world_vehicle0. A non-empty `custom` overrides it with any T_world_vehicle(t).
 struct EgoMotion {
   Isometry3d T_world_vehicle0 = Isometry3d::Identity();  ///< pose at t = 0
-  double speed = 0.0;                        ///< forward speed (vehicle +z) at t = 0, m/s, >= 0
-  double acceleration = 0.0;                 ///< m/s^2 along the path, applied for t >= accel_start
-  double accel_start = 0.0;                  ///< s
-  double yaw_rate = 0.0;                     ///< rad/s about vehicle +y (positive turns left)
+  double speed = 0.0;         ///< forward speed (vehicle +z) at t = 0, m/s, >= 0
+  double acceleration = 0.0;  ///< m/s^2 along the path, applied for t >= accel_start
+  double accel_start = 0.0;   ///< s
+  double yaw_rate = 0.0;      ///< rad/s about vehicle +y (positive turns left)
+  /// Body pitch (rad, nose down) per m/s^2 of deceleration: the body follows the braking as a
+  /// damped oscillator (1.2 s period, damping ratio 0.4) from accel_start on and rebounds when
+  /// the vehicle stops; 0: no pitch. About 0.0035 (1 degree at 5 m/s^2) for a car.
+  double pitch_per_deceleration = 0.0;
   std::function<Isometry3d(double)> custom;  ///< optional arbitrary trajectory
+
+  /// Body pitch at time t (rad, nose down; see pitch_per_deceleration).
+  double pitchAt(double t) const {
+    if (pitch_per_deceleration == 0.0 || acceleration >= 0.0 || t <= accel_start) return 0.0;
+    const double zeta = 0.4, wn = 2.0 * 3.14159265358979323846 / 1.2;
+    const double wd = wn * std::sqrt(1.0 - zeta * zeta);
+    // Step response of the oscillator to the deceleration starting at accel_start and ending
+    // when the vehicle stops.
+    const auto step = [&](double tau) {
+      if (tau <= 0.0) return 0.0;
+      return 1.0 -
+             std::exp(-zeta * wn * tau) *
+                 (std::cos(wd * tau) + zeta / std::sqrt(1.0 - zeta * zeta) * std::sin(wd * tau));
+    };
+    const double t_stop = accel_start + speed / -acceleration;
+    return pitch_per_deceleration * -acceleration * (step(t - accel_start) - step(t - t_stop));
+  }
 
   /// Forward speed at time t (m/s).
   double speedAt(double t) const {
@@ -143,6 +164,9 @@ struct EgoMotion {
       T.translation() = p * (h / 3.0);
       T.linear() = rotationY(yaw_rate * t);
     }
+    const double pitch = pitchAt(t);
+    if (pitch != 0.0)
+      T.linear() = T.linear() * Eigen::AngleAxisd(pitch, Vector3d::UnitX()).matrix();
     return T_world_vehicle0 * T;
   }
 };

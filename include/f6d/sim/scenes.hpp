@@ -235,6 +235,9 @@ struct IntersectionOptions {
   /// into the cross road's far lane (a quarter circle of 25 m radius, 4.4 s) and stays clear of
   /// every object for 6 s (0.15 rad/s reaches the pedestrian on the zebra crossing after 2.9 s).
   double ego_yaw_rate = 0.0;
+  /// Body pitch of the ego vehicle per m/s^2 of deceleration (EgoMotion::
+  /// pitch_per_deceleration; 0: none): nose down while braking, rebounding at the stop.
+  double ego_pitch_per_deceleration = 0.0;
   bool cyclist = false;  ///< add a cyclist (IntersectionScene::cyclist)
   /// The cyclist's route: false: along the ego road in the ego direction, 1.1 m right of the
   /// ego lane's centre, 15 m ahead at t = 0 (the braking ego vehicle stays behind it); true:
@@ -264,6 +267,11 @@ struct IntersectionOptions {
             "sim::IntersectionOptions: ego_yaw_rate must be finite with |ego_yaw_rate| <= 1 "
             "rad/s, got ",
             ego_yaw_rate);
+    require(
+        std::isfinite(ego_pitch_per_deceleration) && std::abs(ego_pitch_per_deceleration) <= 0.05,
+        "sim::IntersectionOptions: ego_pitch_per_deceleration must be finite with |value| <= "
+        "0.05 rad per m/s^2, got ",
+        ego_pitch_per_deceleration);
     require(std::isfinite(cyclist_speed) && cyclist_speed > 0.0,
             "sim::IntersectionOptions: cyclist_speed must be > 0, got ", cyclist_speed);
     require(std::isfinite(crossing_pedestrian_speed) && crossing_pedestrian_speed > 0.0,
@@ -316,6 +324,7 @@ inline IntersectionScene intersectionScene(const IntersectionOptions& o = {}) {
   s.ego.acceleration = -o.ego_deceleration;
   s.ego.accel_start = o.brake_time;
   s.ego.yaw_rate = o.ego_yaw_rate;
+  s.ego.pitch_per_deceleration = o.ego_pitch_per_deceleration;
   // In the static variant every object keeps its pose at t = 0 and stands still.
   const double motion_scale = o.moving_objects ? 1.0 : 0.0;
   const double zv = s.ego.distanceAt(o.visible_time);
