@@ -31,6 +31,7 @@
 #include <Eigen/Geometry>
 
 #include "f6d/core/error.hpp"
+#include "f6d/core/parallel.hpp"
 #include "f6d/image/image.hpp"
 #include "f6d/stereo/disparity.hpp"
 
@@ -72,21 +73,27 @@ void groundDisparity(const Geometry& geometry, const Eigen::Isometry3d& T_vehicl
   out.disparity.resize(size);
   out.gx.resize(size);
   out.gy.resize(size);
-  for (int v = 0; v < size.height; ++v)
-    for (int u = 0; u < size.width; ++u) {
-      float dg = nan;
-      Vec3 p;
-      if (geometry.triangulate(Vec3(S(u), S(v), S(1)), p)) {
-        const Eigen::Vector3d dir = p.template cast<double>().normalized();
-        const double den = n_r.dot(dir);
-        const double s = den != 0.0 ? c_r / den : -1.0;
-        Vec3 uvd;
-        if (s > 0.0 && s <= max_range && geometry.measure((s * dir).template cast<S>(), uvd) &&
-            uvd.z() > S(0))
-          dg = float(uvd.z());
-      }
-      out.disparity(u, v) = dg;
-    }
+  // Rows in parallel (each pixel on its own: the same result for any thread count).
+  parallelForRange(
+      0, size.height,
+      [&](int v0, int v1) {
+        for (int v = v0; v < v1; ++v)
+          for (int u = 0; u < size.width; ++u) {
+            float dg = nan;
+            Vec3 p;
+            if (geometry.triangulate(Vec3(S(u), S(v), S(1)), p)) {
+              const Eigen::Vector3d dir = p.template cast<double>().normalized();
+              const double den = n_r.dot(dir);
+              const double s = den != 0.0 ? c_r / den : -1.0;
+              Vec3 uvd;
+              if (s > 0.0 && s <= max_range &&
+                  geometry.measure((s * dir).template cast<S>(), uvd) && uvd.z() > S(0))
+                dg = float(uvd.z());
+            }
+            out.disparity(u, v) = dg;
+          }
+      },
+      8);
   const ImageView<const float> d = out.disparity.view();
   auto diff = [&](int u, int v, int du, int dv) -> float {
     const int W = size.width, H = size.height;
@@ -98,12 +105,17 @@ void groundDisparity(const Geometry& geometry, const Eigen::Isometry3d& T_vehicl
     if (bwd) return c - d(u - du, v - dv);
     return 0.f;
   };
-  for (int v = 0; v < size.height; ++v)
-    for (int u = 0; u < size.width; ++u) {
-      const bool road = std::isfinite(d(u, v));
-      out.gx(u, v) = road ? diff(u, v, 1, 0) : 0.f;
-      out.gy(u, v) = road ? diff(u, v, 0, 1) : 0.f;
-    }
+  parallelForRange(
+      0, size.height,
+      [&](int v0, int v1) {
+        for (int v = v0; v < v1; ++v)
+          for (int u = 0; u < size.width; ++u) {
+            const bool road = std::isfinite(d(u, v));
+            out.gx(u, v) = road ? diff(u, v, 1, 0) : 0.f;
+            out.gy(u, v) = road ? diff(u, v, 0, 1) : 0.f;
+          }
+      },
+      8);
 }
 
 /// Samples of fitGroundPlane (reused: reserve once, no allocation per frame).
