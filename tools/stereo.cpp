@@ -903,6 +903,7 @@ int main(int argc, char** argv) {
         io::PlyOptions po;
         po.binary = !o.ascii;
         po.sigma = true;
+        po.confidence = true;
         po.comment = "f6d-stereo " + frames.left(i) + " " + frames.right(i);
         io::writePly(ply, out.cloud, po);
         written.push_back(ply + " (" + std::to_string(out.cloud.size()) + " points)");

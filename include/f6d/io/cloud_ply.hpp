@@ -20,7 +20,7 @@ namespace f6d {
 enum class CloudFrame { kRectified, kVehicle };
 
 /// @brief The cloud as PLY vertices (grey value; sigma_z = the standard deviation of the
-/// frame's z coordinate). `out` is resized.
+/// frame's z coordinate; the disparity's confidence). `out` is resized.
 inline void cloudToPly(const PointCloud& cloud, CloudFrame frame, std::vector<io::PlyPoint>& out) {
   out.resize(cloud.size());
   const Eigen::RowVector3f rz = cloud.R_vehicle_rect.row(2);
@@ -28,6 +28,7 @@ inline void cloudToPly(const PointCloud& cloud, CloudFrame frame, std::vector<io
     const CloudPoint& c = cloud.points[i];
     io::PlyPoint& q = out[i];
     q.grey = c.grey;
+    q.confidence = c.confidence;
     if (frame == CloudFrame::kRectified) {
       q.p = c.p_rect;
       q.sigma_z = std::sqrt(std::max(0.f, c.cov[5]));

@@ -23,12 +23,14 @@ struct PlyPoint {
   Eigen::Vector3f p;      ///< position (metres)
   std::uint8_t grey = 0;  ///< intensity, written as an RGB colour
   float sigma_z = 0.f;    ///< standard deviation of depth (written when PlyOptions::sigma)
+  std::uint8_t confidence = 255;  ///< of the disparity, 0..255 (PlyOptions::confidence)
 };
 
 struct PlyOptions {
   bool binary = true;  ///< binary_little_endian (compact) or ascii
   bool grey = true;    ///< write red/green/blue from PlyPoint::grey
   bool sigma = false;  ///< write a float property "sigma_z"
+  bool confidence = false;  ///< write a uchar property "confidence"
   std::string comment = "written by fisheye6d";
 };
 
@@ -44,6 +46,7 @@ inline void writePly(const std::string& path, const std::vector<PlyPoint>& point
      << "property float x\nproperty float y\nproperty float z\n";
   if (opt.grey) os << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
   if (opt.sigma) os << "property float sigma_z\n";
+  if (opt.confidence) os << "property uchar confidence\n";
   os << "end_header\n";
   if (opt.binary) {
     static_assert(sizeof(float) == 4, "PLY floats are 32-bit");
@@ -52,7 +55,8 @@ inline void writePly(const std::string& path, const std::vector<PlyPoint>& point
     std::memcpy(&first, &probe, 1);
     require<IoError>(first == 1, "writePly '", path, "': big-endian hosts are not supported");
     std::vector<char> buf;
-    const std::size_t rec = 12 + (opt.grey ? 3 : 0) + (opt.sigma ? 4 : 0);
+    const std::size_t rec =
+        12 + (opt.grey ? 3 : 0) + (opt.sigma ? 4 : 0) + (opt.confidence ? 1 : 0);
     buf.resize(rec * points.size());
     char* w = buf.data();
     for (const PlyPoint& q : points) {
@@ -66,6 +70,7 @@ inline void writePly(const std::string& path, const std::vector<PlyPoint>& point
         std::memcpy(w, &q.sigma_z, 4);
         w += 4;
       }
+      if (opt.confidence) *w++ = static_cast<char>(q.confidence);
     }
     file.write(buf.data(), buf.size());
   } else {
@@ -77,6 +82,7 @@ inline void writePly(const std::string& path, const std::vector<PlyPoint>& point
         os << ' ' << g << ' ' << g << ' ' << g;
       }
       if (opt.sigma) os << ' ' << q.sigma_z;
+      if (opt.confidence) os << ' ' << int(q.confidence);
       os << '\n';
     }
   }
