@@ -20,16 +20,16 @@ namespace f6d::io {
 
 /// One vertex of a PLY cloud.
 struct PlyPoint {
-  Eigen::Vector3f p;      ///< position (metres)
-  std::uint8_t grey = 0;  ///< intensity, written as an RGB colour
-  float sigma_z = 0.f;    ///< standard deviation of depth (written when PlyOptions::sigma)
+  Eigen::Vector3f p;              ///< position (metres)
+  std::uint8_t grey = 0;          ///< intensity, written as an RGB colour
+  float sigma_z = 0.f;            ///< standard deviation of depth (written when PlyOptions::sigma)
   std::uint8_t confidence = 255;  ///< of the disparity, 0..255 (PlyOptions::confidence)
 };
 
 struct PlyOptions {
-  bool binary = true;  ///< binary_little_endian (compact) or ascii
-  bool grey = true;    ///< write red/green/blue from PlyPoint::grey
-  bool sigma = false;  ///< write a float property "sigma_z"
+  bool binary = true;       ///< binary_little_endian (compact) or ascii
+  bool grey = true;         ///< write red/green/blue from PlyPoint::grey
+  bool sigma = false;       ///< write a float property "sigma_z"
   bool confidence = false;  ///< write a uchar property "confidence"
   std::string comment = "written by fisheye6d";
 };
