@@ -174,7 +174,8 @@ inline constexpr bool kRoadAlignable =
 /// @brief A matcher that matches relative to the road (see the file comment).
 /// @tparam Matcher a dense matcher with a DenseStereoTraits specialisation that searches the
 ///   per-column range and has cost() (f6d::stereo::SemiGlobalMatcher<Cost, Paths>)
-/// @tparam Prior RoadPriorTwoPass or RoadPriorTracked (with a DisparityPriorCost)
+/// @tparam Prior RoadPriorTwoPass, RoadPriorHalfResolution or RoadPriorTracked (with a
+///   DisparityPriorCost)
 template <class Matcher, class Prior = RoadPriorTwoPass>
 class RoadAligned {
   static_assert(kRoadAlignable<Matcher>,
