@@ -534,24 +534,22 @@ int main(int argc, char** argv) {
         m.cost = f6d::stereo::ShearedCensusCost(census.cost.params());
         m.road = road_params;
         sgm.emplace<Pipeline<SgmShearConfig>>(build(SgmShearConfig(), m));
-      } else if (o.ground_prior > 0 && o.ground_half) {
-        f6d::DenseStereoTraits<SgmHalfConfig::DenseStereo>::Params m;
-        m.sgm = census.sgm;
-        m.cost = f6d::stereo::DisparityPriorCost<f6d::stereo::CensusCost>(census.cost);
-        m.road = road_params;
-        sgm.emplace<Pipeline<SgmHalfConfig>>(build(SgmHalfConfig(), m));
-      } else if (o.ground_prior > 0 && o.ground_track) {
-        f6d::DenseStereoTraits<SgmTrackedConfig::DenseStereo>::Params m;
-        m.sgm = census.sgm;
-        m.cost = f6d::stereo::DisparityPriorCost<f6d::stereo::CensusCost>(census.cost);
-        m.road = road_params;
-        sgm.emplace<Pipeline<SgmTrackedConfig>>(build(SgmTrackedConfig(), m));
       } else if (o.ground_prior > 0) {
-        f6d::DenseStereoTraits<SgmPriorConfig::DenseStereo>::Params m;
-        m.sgm = census.sgm;
-        m.cost = f6d::stereo::DisparityPriorCost<f6d::stereo::CensusCost>(census.cost);
-        m.road = road_params;
-        sgm.emplace<Pipeline<SgmPriorConfig>>(build(SgmPriorConfig(), m));
+        // The road prior; where its road comes from is the configuration's RoadAligned policy.
+        auto prior = [&](auto config) {
+          using Config = decltype(config);
+          typename f6d::DenseStereoTraits<typename Config::DenseStereo>::Params m;
+          m.sgm = census.sgm;
+          m.cost = f6d::stereo::DisparityPriorCost<f6d::stereo::CensusCost>(census.cost);
+          m.road = road_params;
+          sgm.emplace<Pipeline<Config>>(build(config, m));
+        };
+        if (o.ground_half)
+          prior(SgmHalfConfig());
+        else if (o.ground_track)
+          prior(SgmTrackedConfig());
+        else
+          prior(SgmPriorConfig());
       } else if (o.ground_warp) {
         f6d::DenseStereoTraits<SgmWarpConfig::DenseStereo>::Params m;
         m.sgm = census.sgm;

@@ -572,15 +572,26 @@ struct RectifiedCloud {
 // Rectified pair
 // ------------------------------------------------------------------------------------------
 
-template <class Cost, int Paths>
-void run(const Options& o, const Frames& frames, Cost cost, const Emit& emit) {
-  SemiGlobalMatcher<Cost, Paths> sgm(o.sgm, std::move(cost));
+/// Every frame of a rectified sequence: read, `match(l, r, out)` (disparity, times), the cloud
+/// of --focal / --baseline, emit.
+template <class Match>
+void forEachRectified(const Options& o, const Frames& frames, const Emit& emit, Match match) {
   RectifiedCloud cloud;
   Image<std::uint8_t> l, r;
   Outputs out;
   for (int i = 0; i < frames.count(); ++i) {
     frames.read(i, l, r);
     out.input = l.size();
+    match(l, r, out);
+    cloud.run(o, l, out);
+    emit(i, out, nullptr);
+  }
+}
+
+template <class Cost, int Paths>
+void run(const Options& o, const Frames& frames, Cost cost, const Emit& emit) {
+  SemiGlobalMatcher<Cost, Paths> sgm(o.sgm, std::move(cost));
+  forEachRectified(o, frames, emit, [&](const auto& l, const auto& r, Outputs& out) {
     sgm.compute(l, r, o.dmin, o.dmax, out.d);
     out.dr = sgm.rightDisparity();
     out.confidence = sgm.confidence();
@@ -590,9 +601,7 @@ void run(const Options& o, const Frames& frames, Cost cost, const Emit& emit) {
                  {"prepare", t.prepare_ms},
                  {"aggregate", t.aggregate_ms},
                  {"post", t.post_ms}};
-    cloud.run(o, l, out);
-    emit(i, out, nullptr);
-  }
+  });
 }
 
 template <class Cost>
@@ -613,18 +622,11 @@ void runRectified(const Options& o, const Frames& frames, const Emit& emit) {
     zp.min_disparity = o.dmin;
     zp.num_disparities = o.dmax - o.dmin;
     HierarchicalZssd zssd(zp);
-    RectifiedCloud cloud;
-    Image<std::uint8_t> l, r;
-    Outputs out;
-    for (int i = 0; i < frames.count(); ++i) {
-      frames.read(i, l, r);
-      out.input = l.size();
+    forEachRectified(o, frames, emit, [&](const auto& l, const auto& r, Outputs& out) {
       const auto t0 = Clock::now();
       zssd.compute(l, r, out.d);
       out.times = {{"total", msSince(t0)}};
-      cloud.run(o, l, out);
-      emit(i, out, nullptr);
-    }
+    });
   } else if (o.cost == "census" || o.cost == "census-cs" || o.cost == "census-mean") {
     runPaths(o, frames, CensusCost(censusParams(o)), emit);
   } else if (o.cost == "census+gradient") {
